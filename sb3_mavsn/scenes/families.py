@@ -1,0 +1,99 @@
+"""The two scene families and their train/test splits; :func:`load_scene` is the entry point.
+
+- ``rooms`` (iTHOR-style): 120 single rooms, indices 0-29 kitchens, 30-59 living rooms,
+  60-89 bedrooms, 90-119 bathrooms (as FloorPlan1-30, 201-230, 301-330, 401-430). Within each
+  type the first 20 are training scenes and the last 10 test scenes.
+- ``apartments`` (RoboTHOR-style): 75 apartments made of 15 wall layouts with 5 furnishing
+  variants each (as Train1_1 .. Train12_5 and Val1_1 .. Val3_5): indices 0-59 (layouts 0-11)
+  train, 60-74 (layouts 12-14) test.
+
+A scene is a pure function of (family, index); generated scenes are cached in memory.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from functools import lru_cache
+
+from sb3_mavsn.scenes.catalog import ROOM_TYPES
+from sb3_mavsn.scenes.generate import generate_apartment, generate_room
+from sb3_mavsn.scenes.model import Scene
+
+SPLITS = ("train", "test")
+_ROOMS_PER_TYPE = 30
+_TRAIN_ROOMS_PER_TYPE = 20
+_VARIANTS = 5
+_FAMILY_SEEDS = {"rooms": 20_211_001, "apartments": 20_211_002}
+
+
+@dataclass(frozen=True)
+class FamilySpec:
+    """Static facts about one scene family."""
+
+    name: str
+    num_scenes: int
+    camera_height: float
+    """Camera height above the floor in metres (iTHOR agent 1.5, LoCoBot 0.9)."""
+    train: tuple[int, ...]
+    test: tuple[int, ...]
+
+    def split(self, split: str) -> tuple[int, ...]:
+        """Scene indices of ``split`` (``"train"`` or ``"test"``)."""
+        if split not in SPLITS:
+            raise ValueError(f"split {split!r} is not one of {SPLITS}")
+        return self.train if split == "train" else self.test
+
+
+FAMILIES: dict[str, FamilySpec] = {
+    "rooms": FamilySpec(
+        "rooms",
+        _ROOMS_PER_TYPE * len(ROOM_TYPES),
+        1.5,
+        train=tuple(i for i in range(120) if i % _ROOMS_PER_TYPE < _TRAIN_ROOMS_PER_TYPE),
+        test=tuple(i for i in range(120) if i % _ROOMS_PER_TYPE >= _TRAIN_ROOMS_PER_TYPE),
+    ),
+    "apartments": FamilySpec("apartments", 75, 0.9, train=tuple(range(60)), test=tuple(range(60, 75))),
+}
+
+
+def family_spec(family: str) -> FamilySpec:
+    """The :class:`FamilySpec` of ``family``.
+
+    :raises ValueError: for an unknown family name.
+    """
+    try:
+        return FAMILIES[family]
+    except KeyError:
+        raise ValueError(f"unknown scene family {family!r}; expected one of {sorted(FAMILIES)}") from None
+
+
+def room_type_of(index: int) -> str:
+    """Room type of scene ``index`` of the ``rooms`` family."""
+    return ROOM_TYPES[index // _ROOMS_PER_TYPE]
+
+
+def scene_split(family: str, index: int) -> str:
+    """``"train"`` or ``"test"`` for scene ``index`` of ``family``."""
+    spec = family_spec(family)
+    _check_index(spec, index)
+    return "train" if index in spec.train else "test"
+
+
+def _check_index(spec: FamilySpec, index: int) -> None:
+    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < spec.num_scenes:
+        raise ValueError(f"scene index {index!r} is out of range for {spec.name!r}: expected 0..{spec.num_scenes - 1}")
+
+
+@lru_cache(maxsize=256)
+def load_scene(family: str, index: int) -> Scene:
+    """Generate (or fetch from the cache) scene ``index`` of ``family``.
+
+    :raises ValueError: for an unknown family or an index out of range.
+    """
+    spec = family_spec(family)
+    _check_index(spec, index)
+    seed = _FAMILY_SEEDS[family]
+    if family == "rooms":
+        return generate_room(family, index, room_type_of(index), seed * 1000 + index, spec.camera_height)
+    layout = index // _VARIANTS
+    return generate_apartment(family, index, seed * 1000 + layout, seed * 100_000 + index, spec.camera_height)

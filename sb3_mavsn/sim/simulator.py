@@ -1,0 +1,280 @@
+"""Multi-agent primitive-action simulator with ground-truth Found judging.
+
+Action semantics (one :meth:`Simulator.step` moves every agent once, in lock-step):
+
+- ``MoveAhead`` moves 0.25 m along the yaw to the next grid point. It fails (pose unchanged)
+  when that point is not free floor, or when another agent stands there at the start of
+  the step (even one that moves away in the same step), or when a lower-indexed agent moves
+  onto the same point in the same step. Two agents swapping places therefore both fail, and
+  the outcome never depends on anything but the state and the actions.
+- ``RotateRight`` / ``RotateLeft`` turn 90 degrees (yaw grows to the right, AI2-THOR);
+  always succeed.
+- ``LookUp`` / ``LookDown`` tilt the camera 30 degrees within -30 (up) .. 60 (down); a tilt
+  past the limit fails and leaves the horizon unchanged.
+- ``Found`` is judged on the agent's current view (the state before the step's moves): it
+  succeeds when at least one task target not found yet has an instance with at least
+  :func:`found_min_pixels` pixels in the instance segmentation and a horizontal distance
+  below :data:`FOUND_DISTANCE` from the agent's position to the instance's footprint; every
+  such target becomes found, credited to this agent.
+- ``Done`` succeeds and freezes the agent: later actions of a Done agent fail and change
+  nothing, but its body stays in the scene.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from enum import IntEnum
+
+import numpy as np
+
+from sb3_mavsn.scenes.model import Scene
+from sb3_mavsn.sim.navgrid import GRID_SIZE, HORIZONS, YAW_STEP, YAWS, grid_shape, grid_to_world, reachable_mask
+from sb3_mavsn.sim.render import MAX_AGENTS, Renderer, View
+
+FOUND_DISTANCE = 1.0
+"""Found succeeds only for targets closer than this (metres, horizontal, to the footprint)."""
+FOUND_MIN_PIXELS_AT_128 = 10
+"""Visible pixels a target needs at 128x128 for Found; scaled by image area at other sizes."""
+HORIZON_STEP = 30
+
+
+class Action(IntEnum):
+    """The paper's primitive actions, in the paper's order."""
+
+    MOVE_AHEAD = 0
+    ROTATE_RIGHT = 1
+    ROTATE_LEFT = 2
+    LOOK_UP = 3
+    LOOK_DOWN = 4
+    FOUND = 5
+    DONE = 6
+
+
+NUM_ACTIONS = len(Action)
+
+
+def found_min_pixels(width: int, height: int) -> int:
+    """Pixels a target must cover for Found: 10 at 128x128, proportional to image area."""
+    return max(1, math.ceil(FOUND_MIN_PIXELS_AT_128 * width * height / (128 * 128)))
+
+
+@dataclass(frozen=True)
+class Pose:
+    """Agent pose on the grid: grid point, yaw (0/90/180/270) and camera horizon (-30..60)."""
+
+    gx: int
+    gz: int
+    yaw: int
+    horizon: int = 0
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """Per-agent outcome of one step."""
+
+    success: tuple[bool, ...]
+    """Whether each agent's action succeeded."""
+    found: tuple[tuple[str, ...], ...]
+    """Target categories each agent's Found action found in this step."""
+
+
+def footprint_distance(x: float, z: float, rect: tuple[float, float, float, float]) -> float:
+    """Horizontal distance from ``(x, z)`` to the nearest point of ``rect`` (0 inside)."""
+    dx = max(rect[0] - x, 0.0, x - rect[2])
+    dz = max(rect[1] - z, 0.0, z - rect[3])
+    return math.hypot(dx, dz)
+
+
+class Simulator:
+    """``num_agents`` agents acting in one scene.
+
+    :param scene: the scene.
+    :param num_agents: number of agents, 1 .. 5.
+    :param width: image width of every view.
+    :param height: image height of every view.
+    """
+
+    def __init__(self, scene: Scene, num_agents: int, width: int = 128, height: int = 128) -> None:
+        if not isinstance(num_agents, int | np.integer) or not 1 <= num_agents <= MAX_AGENTS:
+            raise ValueError(f"num_agents is {num_agents!r}; expected an integer in 1..{MAX_AGENTS}")
+        self.scene = scene
+        self.num_agents = int(num_agents)
+        self.renderer = Renderer(scene, width, height)
+        self.free = reachable_mask(scene)
+        self.min_pixels = found_min_pixels(width, height)
+        self._poses: list[Pose] = []
+        self._targets: tuple[str, ...] = ()
+        self._target_instances: dict[str, list[tuple[int, tuple[float, float, float, float]]]] = {}
+        self.found_by: dict[str, int] = {}
+        self.done = [False] * self.num_agents
+        self.steps = [0] * self.num_agents
+        self._views: list[View | None] = [None] * self.num_agents
+
+    # ----------------------------------------------------------------- state
+    def reset(self, poses: Sequence[Pose], targets: Sequence[str]) -> None:
+        """Place the agents at ``poses`` (the first ``num_agents`` are used) and set the targets.
+
+        :raises ValueError: for too few poses, a pose off the free floor, repeated positions,
+            an invalid yaw or horizon, or a target category absent from the scene.
+        """
+        if len(poses) < self.num_agents:
+            raise ValueError(f"got {len(poses)} start poses for {self.num_agents} agents")
+        chosen = list(poses[: self.num_agents])
+        nx, nz = grid_shape(self.scene.bounds)
+        for a, p in enumerate(chosen):
+            if p.yaw not in YAWS:
+                raise ValueError(f"agent {a}: yaw {p.yaw!r} is not one of {YAWS}")
+            if p.horizon not in HORIZONS:
+                raise ValueError(f"agent {a}: horizon {p.horizon!r} is not one of {HORIZONS}")
+            if not (0 <= p.gx < nx and 0 <= p.gz < nz and self.free[p.gx, p.gz]):
+                raise ValueError(f"agent {a}: grid point ({p.gx}, {p.gz}) is not free floor of {self.scene.name}")
+        if len({(p.gx, p.gz) for p in chosen}) < len(chosen):
+            raise ValueError(f"start poses {chosen} put two agents on one grid point")
+        present = self.scene.categories()
+        missing = [t for t in targets if t not in present]
+        if missing or not targets:
+            raise ValueError(f"targets {list(targets)!r}: {missing or 'none given'} not present in {self.scene.name}")
+        self._poses = chosen
+        self._targets = tuple(targets)
+        self._target_instances = {
+            t: [(self.renderer.object_instance(k), obj.footprint) for k, obj in enumerate(self.scene.objects) if obj.category == t]
+            for t in self._targets
+        }
+        self.found_by = {}
+        self.done = [False] * self.num_agents
+        self.steps = [0] * self.num_agents
+        self._views = [None] * self.num_agents
+
+    @property
+    def poses(self) -> tuple[Pose, ...]:
+        """Current pose of every agent."""
+        return tuple(self._poses)
+
+    @property
+    def targets(self) -> tuple[str, ...]:
+        """The task's target categories."""
+        return self._targets
+
+    @property
+    def all_found(self) -> bool:
+        """Whether every target has been found."""
+        return len(self.found_by) == len(self._targets)
+
+    @property
+    def success(self) -> bool:
+        """The paper's success: all targets found and all agents Done."""
+        return self.all_found and all(self.done)
+
+    def position(self, a: int) -> tuple[float, float]:
+        """World ``(x, z)`` of agent ``a``."""
+        p = self._pose(a)
+        x, z = grid_to_world(self.scene.bounds, p.gx, p.gz)
+        return float(x), float(z)
+
+    def _pose(self, a: int) -> Pose:
+        if not isinstance(a, int | np.integer) or not 0 <= a < self.num_agents:
+            raise ValueError(f"agent index {a!r} is out of range 0..{self.num_agents - 1}")
+        if not self._poses:
+            raise RuntimeError("call reset() before using the simulator")
+        return self._poses[a]
+
+    # --------------------------------------------------------------- sensing
+    def view(self, a: int, rgb: bool = True) -> View:
+        """Render agent ``a``'s egocentric view of the current state (fresh arrays)."""
+        p = self._pose(a)
+        cached = self._views[a]
+        if cached is not None and (cached.rgb is not None or not rgb):
+            return cached
+        x, z = self.position(a)
+        positions = np.array([self.position(b) for b in range(self.num_agents)], dtype=np.float64)
+        others = self.renderer.agent_boxes(positions, skip=a)
+        view = self.renderer.render(x, z, p.yaw, p.horizon, others=others, rgb=rgb)
+        self._views[a] = view
+        return view
+
+    def observe(self, rgb: bool = True) -> list[View]:
+        """Views of all agents (the env copies them; the simulator keeps them until the next step)."""
+        return [self.view(a, rgb) for a in range(self.num_agents)]
+
+    def visible_targets(self, a: int) -> tuple[str, ...]:
+        """Targets not found yet that a Found by agent ``a`` would find now (ground truth)."""
+        counts = np.bincount(self.view(a, rgb=False).instance.ravel(), minlength=self.renderer.num_instances)
+        x, z = self.position(a)
+        hits = []
+        for target in self._targets:
+            if target in self.found_by:
+                continue
+            for ident, rect in self._target_instances[target]:
+                if counts[ident] >= self.min_pixels and footprint_distance(x, z, rect) < FOUND_DISTANCE:
+                    hits.append(target)
+                    break
+        return tuple(hits)
+
+    # ---------------------------------------------------------------- acting
+    def step(self, actions: Sequence[int]) -> StepResult:
+        """Apply one primitive action per agent (see the module docstring for the rules).
+
+        :raises ValueError: for a wrong number of actions or an action outside 0..6.
+        """
+        if not self._poses:
+            raise RuntimeError("call reset() before step()")
+        if len(actions) != self.num_agents:
+            raise ValueError(f"got {len(actions)} actions for {self.num_agents} agents")
+        acts = []
+        for a, act in enumerate(actions):
+            if isinstance(act, bool) or not isinstance(act, int | np.integer) or not 0 <= act < NUM_ACTIONS:
+                raise ValueError(f"agent {a}: action {act!r} is not an integer in 0..{NUM_ACTIONS - 1} ({[x.name for x in Action]})")
+            acts.append(Action(int(act)))
+        success = [False] * self.num_agents
+        found: list[tuple[str, ...]] = [()] * self.num_agents
+        active = [not d for d in self.done]
+        # Found and Done are judged on the state the agents observed.
+        for a, act in enumerate(acts):
+            if not active[a]:
+                continue
+            self.steps[a] += 1
+            if act == Action.FOUND:
+                hits = self.visible_targets(a)
+                for target in hits:
+                    self.found_by[target] = a
+                found[a] = hits
+                success[a] = bool(hits)
+            elif act == Action.DONE:
+                self.done[a] = True
+                success[a] = True
+        new_poses = list(self._poses)
+        occupied = {(p.gx, p.gz) for p in self._poses}
+        claimed: set[tuple[int, int]] = set()
+        nx, nz = self.free.shape
+        for a, act in enumerate(acts):
+            if not active[a]:
+                continue
+            p = self._poses[a]
+            if act in (Action.ROTATE_RIGHT, Action.ROTATE_LEFT):
+                turn = 90 if act == Action.ROTATE_RIGHT else -90
+                new_poses[a] = Pose(p.gx, p.gz, (p.yaw + turn) % 360, p.horizon)
+                success[a] = True
+            elif act in (Action.LOOK_UP, Action.LOOK_DOWN):
+                horizon = p.horizon + (-HORIZON_STEP if act == Action.LOOK_UP else HORIZON_STEP)
+                if HORIZONS[0] <= horizon <= HORIZONS[-1]:
+                    new_poses[a] = Pose(p.gx, p.gz, p.yaw, horizon)
+                    success[a] = True
+            elif act == Action.MOVE_AHEAD:
+                dx, dz = YAW_STEP[p.yaw]
+                cell = (p.gx + dx, p.gz + dz)
+                inside = 0 <= cell[0] < nx and 0 <= cell[1] < nz
+                if inside and self.free[cell] and cell not in occupied and cell not in claimed:
+                    claimed.add(cell)
+                    new_poses[a] = Pose(cell[0], cell[1], p.yaw, p.horizon)
+                    success[a] = True
+        if new_poses != self._poses:
+            self._views = [None] * self.num_agents
+        self._poses = new_poses
+        return StepResult(success=tuple(success), found=tuple(found))
+
+    @property
+    def step_length(self) -> float:
+        """MoveAhead distance in metres."""
+        return GRID_SIZE
