@@ -16,7 +16,10 @@ def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
     if not os.path.isdir(folder):
         raise ValueError(f"output folder {folder!r} does not exist")
     fd, tmp = tempfile.mkstemp(dir=folder, prefix=".tmp-", suffix=os.path.basename(path))
+    umask = os.umask(0)
+    os.umask(umask)
     try:
+        os.chmod(tmp, 0o666 & ~umask)  # mkstemp makes 0600; give the file ordinary permissions
         with os.fdopen(fd, "wb") as fh:
             fh.write(data)
             fh.flush()

@@ -79,8 +79,9 @@ class SceneBuilder:
         rects: list[Rect] = [(w[0], w[2], w[3], w[5]) for w in self.walls]
         return rects + [o.footprint for o in self.objects if o.relation == "floor"]
 
-    def _keeps_floor_connected(self, rect: Rect) -> bool:
-        free = free_mask(self.bounds, [*self._floor_rects(), rect])
+    def floor_connected(self, extra: tuple[Rect, ...] = ()) -> bool:
+        """Whether the free floor (with ``extra`` obstacles added) is one non-empty component."""
+        free = free_mask(self.bounds, [*self._floor_rects(), *extra])
         return bool(free.any()) and int(components(free).max()) == 1
 
     def _colour(self, cat: Category) -> tuple[int, int, int]:
@@ -136,7 +137,7 @@ class SceneBuilder:
                 _overlaps(rect, (wl[0], wl[2], wl[3], wl[5])) for wl in self.walls
             ):
                 continue
-            if not self._keeps_floor_connected(rect):
+            if not self.floor_connected((rect,)):
                 continue
             self._add(cat, (rect[0], 0.0, rect[1], rect[2], h, rect[3]), "floor", None, room)
             return True
@@ -187,7 +188,7 @@ class SceneBuilder:
                     _overlaps(rect, k) for k in self.keepouts
                 ):
                     continue
-                if not self._keeps_floor_connected(rect):
+                if not self.floor_connected((rect,)):
                     continue
             elif any(o.parent == parent and _overlaps(rect, o.footprint, 0.02) for o in self.objects):
                 continue
@@ -277,14 +278,16 @@ def _finish(builder: SceneBuilder) -> Scene | None:
     builder.furnish()
     if not builder.top_up_targets():
         return None
-    for _ in range(3):
-        scene = builder.build()
-        if builder.drop_unfindable(scene) == 0:
-            present = scene.categories()
-            if min(len(present & KNOWN_TARGETS), len(present & UNKNOWN_TARGETS)) < MIN_TARGETS_PER_SPLIT:
-                return None
-            return scene
-    return None
+    # One findability pass suffices: dropping objects only clears views and floor, so what
+    # was findable stays findable. It can free an enclosed pocket of floor, hence the check.
+    builder.drop_unfindable(builder.build())
+    scene = builder.build()
+    present = scene.categories()
+    if not builder.floor_connected():
+        return None
+    if min(len(present & KNOWN_TARGETS), len(present & UNKNOWN_TARGETS)) < MIN_TARGETS_PER_SPLIT:
+        return None
+    return scene
 
 
 def _grid_length(rng: np.random.Generator, lo: float, hi: float) -> float:
@@ -410,7 +413,7 @@ def _add_wall_blocks(builder: SceneBuilder) -> None:
         px = float(builder.rng.uniform(x0 + 1.0, x1 - 1.0 - sx))
         pz = float(builder.rng.uniform(z0 + 1.0, z1 - 1.0 - sz))
         rect = (px, pz, px + float(sx), pz + float(sz))
-        if any(_overlaps(rect, k) for k in builder.keepouts) or not builder._keeps_floor_connected(rect):
+        if any(_overlaps(rect, k) for k in builder.keepouts) or not builder.floor_connected((rect,)):
             continue
         builder.walls.append((round(rect[0], 4), 0.0, round(rect[1], 4), round(rect[2], 4), builder.wall_height, round(rect[3], 4)))
 

@@ -15,7 +15,7 @@ import numpy as np
 from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, components, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer
-from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Pose, footprint_distance, found_min_pixels
+from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Pose, found_min_pixels
 
 VALIDATION_RESOLUTION = 128
 
@@ -60,13 +60,12 @@ class FindabilityChecker:
         cx = 0.5 * (obj.box[0] + obj.box[3])
         cy = 0.5 * (obj.box[1] + obj.box[4])
         cz = 0.5 * (obj.box[2] + obj.box[5])
-        candidates = []
-        for (gx, gz), (x, z) in zip(self._points, self._world):
-            d = footprint_distance(float(x), float(z), obj.footprint)
-            if d < FOUND_DISTANCE:
-                candidates.append((d, gx, gz, float(x), float(z)))
-        candidates.sort()
-        for _, gx, gz, x, z in candidates:
+        x0, z0, x1, z1 = obj.footprint
+        wx, wz = self._world[:, 0], self._world[:, 1]
+        dist = np.hypot(np.maximum(np.maximum(x0 - wx, 0.0), wx - x1), np.maximum(np.maximum(z0 - wz, 0.0), wz - z1))
+        near = np.nonzero(dist < FOUND_DISTANCE)[0]
+        for i in near[np.argsort(dist[near], kind="stable")]:
+            (gx, gz), x, z = self._points[i], float(wx[i]), float(wz[i])
             bearing = math.degrees(math.atan2(cx - x, cz - z)) % 360
             yaws = sorted(YAWS, key=lambda y: min(abs(y - bearing), 360 - abs(y - bearing)))
             elevation = math.degrees(math.atan2(self.scene.camera_height - cy, math.hypot(cx - x, cz - z)))

@@ -10,6 +10,7 @@ adjacency are the reachable floor.
 
 from __future__ import annotations
 
+import cv2
 import numpy as np
 
 from sb3_mavsn.scenes.model import Rect, Scene
@@ -59,22 +60,8 @@ def free_mask(bounds: Rect, rects: list[Rect], radius: float = AGENT_RADIUS) -> 
 
 def components(mask: np.ndarray) -> np.ndarray:
     """Label the 4-connected components of ``mask`` (0 = not in mask, then 1, 2, ...)."""
-    labels = np.zeros(mask.shape, dtype=np.int32)
-    nx, nz = mask.shape
-    current = 0
-    for sx, sz in zip(*np.nonzero(mask)):
-        if labels[sx, sz]:
-            continue
-        current += 1
-        labels[sx, sz] = current
-        stack = [(sx, sz)]
-        while stack:
-            x, z = stack.pop()
-            for ax, az in ((x + 1, z), (x - 1, z), (x, z + 1), (x, z - 1)):
-                if 0 <= ax < nx and 0 <= az < nz and mask[ax, az] and not labels[ax, az]:
-                    labels[ax, az] = current
-                    stack.append((ax, az))
-    return labels
+    _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4)
+    return labels.astype(np.int32)
 
 
 def reachable_mask(scene: Scene) -> np.ndarray:

@@ -1,0 +1,55 @@
+"""``python -m sb3_mavsn.bench NAME [--json]``: print the project's throughput figures.
+
+Benchmarks run on one core (the process pins itself to a single CPU where the OS allows),
+after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
+
+- ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Callable
+
+from sb3_mavsn.cli import run_cli
+
+
+def _sim() -> dict:
+    from sb3_mavsn.sim.benchmark import sim_benchmark
+
+    return sim_benchmark()
+
+
+BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim}
+
+
+def pin_to_one_core() -> None:
+    """Restrict this process (and its numeric libraries) to one CPU core."""
+    if hasattr(os, "sched_setaffinity"):
+        os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})
+    for var in ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+        os.environ[var] = "1"
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.bench", description=__doc__.splitlines()[0])
+    parser.add_argument("name", help=f"one of {sorted(BENCHMARKS)}")
+    parser.add_argument("--json", action="store_true", help="print one JSON object")
+    args = parser.parse_args(argv)
+    if args.name not in BENCHMARKS:
+        raise ValueError(f"unknown benchmark {args.name!r}; expected one of {sorted(BENCHMARKS)}")
+    pin_to_one_core()
+    result = BENCHMARKS[args.name]()
+    if args.json:
+        print(json.dumps(result))
+    else:
+        for key, value in result.items():
+            print(f"{key}: {value}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

@@ -1,0 +1,48 @@
+"""Simulator throughput: primitive agent-steps per second with full rendering.
+
+Each measured step applies one random action per agent (MoveAhead, turns, looks or Found,
+uniformly) and then renders every agent's RGB, depth, semantic and instance images, which
+is what an environment does per primitive step. JIT compilation is done before timing.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from sb3_mavsn.scenes.families import family_spec, load_scene
+from sb3_mavsn.scenes.tasks import load_task_set
+from sb3_mavsn.sim.simulator import Action, Simulator
+
+
+def agent_steps_per_second(
+    family: str, num_agents: int = 3, steps_per_task: int = 200, num_tasks: int = 10, resolution: int = 128, seed: int = 0
+) -> float:
+    """Agent-steps/s over ``num_tasks`` test tasks of ``family`` (spread over its test scenes)."""
+    family_spec(family)
+    tasks = load_task_set(family, "test", "known")
+    picked = [tasks[i] for i in np.linspace(0, len(tasks) - 1, num_tasks).astype(int)]
+    rng = np.random.default_rng(seed)
+    elapsed = 0.0
+    for task in picked:
+        sim = Simulator(load_scene(family, task.scene), num_agents, resolution, resolution)
+        sim.reset(task.starts, task.targets)
+        sim.observe()
+        actions = rng.integers(0, int(Action.FOUND) + 1, size=(steps_per_task, num_agents))
+        start = time.perf_counter()
+        for row in actions:
+            sim.step(row.tolist())
+            sim.observe()
+        elapsed += time.perf_counter() - start
+    return num_agents * steps_per_task * len(picked) / elapsed
+
+
+def sim_benchmark(resolution: int = 128, num_agents: int = 3) -> dict[str, float | int]:
+    """The ``bench sim`` figures for both families."""
+    return {
+        "rooms_agent_steps_per_s": round(agent_steps_per_second("rooms", num_agents, resolution=resolution), 1),
+        "apartments_agent_steps_per_s": round(agent_steps_per_second("apartments", num_agents, resolution=resolution), 1),
+        "num_agents": num_agents,
+        "resolution": resolution,
+    }
