@@ -1,0 +1,43 @@
+"""Regenerate the README figures: ``python docs/make_figures.py`` (deterministic)."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from sb3_mavsn.scenes import load_scene, load_task_set
+from sb3_mavsn.scenes.labels import NUM_LABELS
+from sb3_mavsn.sim.simulator import Simulator
+from sb3_mavsn.sim.topdown import draw_topdown, write_png
+
+OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "images")
+
+
+def _palette() -> np.ndarray:
+    rng = np.random.default_rng(3)
+    return rng.integers(40, 256, size=(NUM_LABELS, 3)).astype(np.uint8)
+
+
+def views_strip(family: str, index: int) -> np.ndarray:
+    """RGB, depth and semantic views of the first three agents of the scene's first test task."""
+    task = next(t for t in load_task_set(family, "test", "known") if t.scene == index)
+    sim = Simulator(load_scene(family, index), 3)
+    sim.reset(task.starts, task.targets)
+    rows = []
+    for view in sim.observe():
+        depth = (255 * (1 - np.clip(view.depth / 8.0, 0, 1))).astype(np.uint8)
+        rows.append(np.concatenate([view.rgb, np.repeat(depth[..., None], 3, 2), _palette()[view.semantic]], axis=1))
+    return np.concatenate(rows, axis=0)
+
+
+def main() -> None:
+    for family, index in (("rooms", 20), ("apartments", 60)):
+        task = next(t for t in load_task_set(family, "test", "known") if t.scene == index)
+        picture = draw_topdown(load_scene(family, index), targets=task.targets, paths=[[p] for p in task.starts[:3]])
+        write_png(os.path.join(OUT, f"{family}.png"), picture)
+        write_png(os.path.join(OUT, f"{family}_views.png"), views_strip(family, index))
+
+
+if __name__ == "__main__":
+    main()

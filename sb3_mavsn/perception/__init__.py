@@ -1,0 +1,1 @@
+"""Perception: frame sampling, segmentation scores and segmenters."""
