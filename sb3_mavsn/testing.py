@@ -31,7 +31,7 @@ def _check_box(box: Sequence[float], what: str, width: float, depth: float, wall
     x0, y0, z0, x1, y1, z1 = (float(v) for v in box)
     if not (x0 < x1 and y0 < y1 and z0 < z1):
         raise ValueError(f"{what} is {box!r}; expected x0 < x1, y0 < y1 and z0 < z1")
-    if not (0.0 <= x0 and x1 <= width and 0.0 <= z0 and z1 <= depth and 0.0 <= y0 and y1 <= wall_height):
+    if not (x0 >= 0.0 and x1 <= width and z0 >= 0.0 and z1 <= depth and y0 >= 0.0 and y1 <= wall_height):
         raise ValueError(f"{what} is {box!r}; it leaves the room (0, 0, 0, {width}, {wall_height}, {depth})")
     return (x0, y0, z0, x1, y1, z1)
 
@@ -62,7 +62,8 @@ def box_room(
     :raises ValueError: for an unknown category, a box that is not ordered or leaves the room,
         or non-positive sizes.
     """
-    for name, value in (("width", width), ("depth", depth), ("camera_height", camera_height), ("wall_height", wall_height)):
+    sizes = (("width", width), ("depth", depth), ("camera_height", camera_height), ("wall_height", wall_height))
+    for name, value in sizes:
         if not float(value) > 0.0:
             raise ValueError(f"{name} is {value!r}; expected a positive number of metres")
     if not camera_height < wall_height:
@@ -79,7 +80,9 @@ def box_room(
         n = counts.get(category, 0)
         counts[category] = n + 1
         relation = "floor" if checked[1] == 0.0 else "on"
-        instances.append(ObjectInstance(f"{category}|{n}", category, checked, cat.color, cat.texture, relation, None, 0))
+        instances.append(
+            ObjectInstance(f"{category}|{n}", category, checked, cat.color, cat.texture, relation, None, 0)
+        )
     return Scene(
         family=FIXTURE_FAMILY,
         index=index,

@@ -40,7 +40,7 @@ class NearestColourSegmenter:
         centres = self.means[candidates].astype(np.float32)
         best = np.full(len(flat), np.inf, dtype=np.float32)
         label = np.zeros(len(flat), dtype=np.int16)
-        for k, centre in zip(candidates, centres):
+        for k, centre in zip(candidates, centres, strict=False):
             d = ((flat - centre) ** 2).sum(axis=1)
             closer = d < best
             best[closer] = d[closer]

@@ -39,7 +39,11 @@ def summary() -> dict:
         for split in ("train", "test"):
             indices = spec.split(split)
             present = set().union(*(load_scene(family, i).categories() for i in indices))
-            tasks = {objects: len(load_task_set(family, s, objects)) for (f, s, objects) in TASK_SET_SIZES if (f, s) == (family, split)}
+            tasks = {
+                objects: len(load_task_set(family, s, objects))
+                for (f, s, objects) in TASK_SET_SIZES
+                if (f, s) == (family, split)
+            }
             out["families"][family][split] = {"scenes": len(indices), "tasks": tasks, "categories": len(present)}
     return out
 
@@ -51,7 +55,12 @@ def main(argv: list[str] | None = None) -> int:
     show.add_argument("family", help=f"one of {sorted(FAMILIES)}")
     show.add_argument("index", type=int)
     show.add_argument("--out", required=True, help="PNG file to write")
-    show.add_argument("--task", nargs=3, metavar=("SPLIT", "OBJECTS", "I"), help="mark the targets and starts of a task of this scene's split")
+    show.add_argument(
+        "--task",
+        nargs=3,
+        metavar=("SPLIT", "OBJECTS", "I"),
+        help="mark the targets and starts of a task of this scene's split",
+    )
     show.add_argument("--agents", type=int, default=3, help="start poses to draw with --task (default 3)")
     freeze = sub.add_parser("freeze", help="regenerate the published task sets")
     freeze.add_argument("--out", required=True, help="folder for the .json.gz files")

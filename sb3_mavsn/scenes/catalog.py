@@ -11,9 +11,10 @@ room. Colours are sRGB 0-255.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from types import MappingProxyType
-from typing import Literal, Mapping
+from typing import Literal
 
 ROOM_TYPES: tuple[str, ...] = ("Kitchen", "LivingRoom", "Bedroom", "Bathroom")
 """The four iTHOR room types; apartments reuse them for their rooms."""
@@ -79,9 +80,11 @@ class Category:
         for room in self.rooms:
             if room not in ROOM_TYPES:
                 raise ValueError(f"category {self.name!r}: room type {room!r} is not one of {ROOM_TYPES}")
-        for lo, hi in zip(self.size_min, self.size_max):
+        for lo, hi in zip(self.size_min, self.size_max, strict=False):
             if not 0 < lo <= hi:
-                raise ValueError(f"category {self.name!r}: size range {self.size_min}..{self.size_max} is not positive and ordered")
+                raise ValueError(
+                    f"category {self.name!r}: size range {self.size_min}..{self.size_max} is not positive and ordered"
+                )
         if self.kind == "object" and not (self.on or self.inside):
             raise ValueError(f"category {self.name!r}: an object needs an 'on' or 'inside' rule")
 

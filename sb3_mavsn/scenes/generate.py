@@ -39,8 +39,18 @@ ROOM_SIDES: dict[str, tuple[float, float]] = {
 }
 """Side-length range (metres) of a single room of each type (iTHOR-like sizes)."""
 
-_FLOORS = (((150, 111, 80), "grain"), ((196, 190, 178), "checker"), ((120, 118, 128), "noise"), ((172, 140, 96), "grain"))
-_WALLS = (((222, 216, 200), "plain"), ((196, 208, 214), "noise"), ((214, 196, 180), "stripes"), ((236, 236, 230), "plain"))
+_FLOORS = (
+    ((150, 111, 80), "grain"),
+    ((196, 190, 178), "checker"),
+    ((120, 118, 128), "noise"),
+    ((172, 140, 96), "grain"),
+)
+_WALLS = (
+    ((222, 216, 200), "plain"),
+    ((196, 208, 214), "noise"),
+    ((214, 196, 180), "stripes"),
+    ((236, 236, 230), "plain"),
+)
 _CEILINGS = (((240, 240, 236), "plain"), ((226, 222, 214), "noise"))
 
 
@@ -131,7 +141,7 @@ class SceneBuilder:
                 px = x0 + margin + self.rng.random() * (x1 - x0 - w - 2 * margin)
                 pz = z0 + margin + self.rng.random() * (z1 - z0 - d - 2 * margin)
                 rect = (px, pz, px + w, pz + d)
-            if any(_overlaps(rect, r, FURNITURE_GAP) for r in self._floor_rects()[len(self.walls):]):
+            if any(_overlaps(rect, r, FURNITURE_GAP) for r in self._floor_rects()[len(self.walls) :]):
                 continue
             if any(_overlaps(rect, k) for k in self.keepouts) or any(
                 _overlaps(rect, (wl[0], wl[2], wl[3], wl[5])) for wl in self.walls
@@ -151,7 +161,9 @@ class SceneBuilder:
                 if name == FLOOR:
                     options.append((weight, "floor", None))
                     continue
-                hosts = [k for k, o in enumerate(self.objects) if o.category == name and o.room == room and o.parent is None]
+                hosts = [
+                    k for k, o in enumerate(self.objects) if o.category == name and o.room == room and o.parent is None
+                ]
                 options += [(weight / len(hosts), relation, k) for k in hosts]
         return options
 
@@ -292,7 +304,7 @@ def _finish(builder: SceneBuilder) -> Scene | None:
 
 def _grid_length(rng: np.random.Generator, lo: float, hi: float) -> float:
     """A random length in ``[lo, hi]`` that is a whole number of grid cells."""
-    cells = rng.integers(int(round(lo / GRID_SIZE)), int(round(hi / GRID_SIZE)) + 1)
+    cells = rng.integers(round(lo / GRID_SIZE), round(hi / GRID_SIZE) + 1)
     return float(cells * GRID_SIZE)
 
 
@@ -322,7 +334,9 @@ class _Door:
     hi: float
 
 
-def _split_layout(rng: np.random.Generator, bounds: Rect, n_rooms: int) -> tuple[list[Rect], list[Box], list[_Door]] | None:
+def _split_layout(
+    rng: np.random.Generator, bounds: Rect, n_rooms: int
+) -> tuple[list[Rect], list[Box], list[_Door]] | None:
     """Binary space partition of ``bounds`` into rooms joined by doorways."""
     min_side = 2.5
     leaves: list[Rect] = [bounds]
@@ -350,11 +364,15 @@ def _split_layout(rng: np.random.Generator, bounds: Rect, n_rooms: int) -> tuple
             else:
                 continue
             s = float(s)
-            door_lo = a + 0.25 + float(rng.integers(int(round((b - a - DOOR_WIDTH - 0.5) / GRID_SIZE)) + 1)) * GRID_SIZE
+            door_lo = a + 0.25 + float(rng.integers(round((b - a - DOOR_WIDTH - 0.5) / GRID_SIZE) + 1)) * GRID_SIZE
             doors.append(_Door(vertical, s, door_lo, door_lo + DOOR_WIDTH))
             for seg_lo, seg_hi in ((a, door_lo), (door_lo + DOOR_WIDTH, b)):
                 if seg_hi - seg_lo > 1e-6:
-                    walls.append((s - t, 0.0, seg_lo, s + t, height, seg_hi) if vertical else (seg_lo, 0.0, s - t, seg_hi, height, s + t))
+                    walls.append(
+                        (s - t, 0.0, seg_lo, s + t, height, seg_hi)
+                        if vertical
+                        else (seg_lo, 0.0, s - t, seg_hi, height, s + t)
+                    )
             del leaves[li]
             if vertical:
                 leaves += [(x0, z0, s, z1), (s, z0, x1, z1)]
@@ -379,11 +397,16 @@ def generate_apartment(family: str, index: int, layout_seed: int, content_seed: 
         leaves, walls, doors = split
         t = WALL_THICKNESS / 2
         rects = [
-            (x0 + (t if x0 > 0 else 0), z0 + (t if z0 > 0 else 0), x1 - (t if x1 < width else 0), z1 - (t if z1 < depth else 0))
+            (
+                x0 + (t if x0 > 0 else 0),
+                z0 + (t if z0 > 0 else 0),
+                x1 - (t if x1 < width else 0),
+                z1 - (t if z1 < depth else 0),
+            )
             for x0, z0, x1, z1 in leaves
         ]
         by_area = sorted(range(len(rects)), key=lambda i: -(rects[i][2] - rects[i][0]) * (rects[i][3] - rects[i][1]))
-        types = ["LivingRoom", "Kitchen", "Bedroom", "Bedroom"][: len(rects) - 1] + ["Bathroom"]
+        types = [*["LivingRoom", "Kitchen", "Bedroom", "Bedroom"][: len(rects) - 1], "Bathroom"]
         rooms = [Room("LivingRoom", r) for r in rects]
         for rank, i in enumerate(by_area):
             rooms[i] = Room(types[rank], rects[i])
@@ -415,5 +438,6 @@ def _add_wall_blocks(builder: SceneBuilder) -> None:
         rect = (px, pz, px + float(sx), pz + float(sz))
         if any(_overlaps(rect, k) for k in builder.keepouts) or not builder.floor_connected((rect,)):
             continue
-        builder.walls.append((round(rect[0], 4), 0.0, round(rect[1], 4), round(rect[2], 4), builder.wall_height, round(rect[3], 4)))
-
+        builder.walls.append(
+            (round(rect[0], 4), 0.0, round(rect[1], 4), round(rect[2], 4), builder.wall_height, round(rect[3], 4))
+        )

@@ -8,8 +8,8 @@ catalog categories follow in catalog order, so category ``c`` has label
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from types import MappingProxyType
-from typing import Mapping
 
 from sb3_mavsn.scenes.categories import CATEGORIES
 

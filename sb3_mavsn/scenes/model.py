@@ -170,7 +170,9 @@ def scene_from_json(text: str) -> Scene:
     for i, room in enumerate(_require(data, "rooms", "scene")):
         room_type = _require(room, "room_type", f"rooms[{i}]")
         if room_type not in ROOM_TYPES:
-            raise ValueError(f"malformed scene JSON: rooms[{i}].room_type is {room_type!r}, expected one of {ROOM_TYPES}")
+            raise ValueError(
+                f"malformed scene JSON: rooms[{i}].room_type is {room_type!r}, expected one of {ROOM_TYPES}"
+            )
         rooms.append(Room(room_type, _floats(_require(room, "rect", f"rooms[{i}]"), 4, f"rooms[{i}].rect")))  # type: ignore[arg-type]
     objects = []
     for i, obj in enumerate(_require(data, "objects", "scene")):

@@ -85,7 +85,7 @@ def make_task(family: str, scene_index: int, m: int, pool: frozenset[str], rng: 
     gx, gz = np.nonzero(reachable_mask(scene))
     picks = rng.choice(len(gx), size=NUM_STARTS, replace=False)
     yaws = rng.choice(YAWS, size=NUM_STARTS)
-    starts = tuple(Pose(int(gx[k]), int(gz[k]), int(y), 0) for k, y in zip(picks, yaws))
+    starts = tuple(Pose(int(gx[k]), int(gz[k]), int(y), 0) for k, y in zip(picks, yaws, strict=False))
     return Task(family, scene_index, targets, starts)
 
 
@@ -143,5 +143,6 @@ def load_task_set(family: str, split: str, objects: str = "known") -> tuple[Task
     if data.get("format_version") != TASK_FORMAT_VERSION:
         raise ValueError(f"task set {family}/{split}/{objects}: format_version {data.get('format_version')!r}")
     return tuple(
-        Task(family, int(scene), tuple(targets), tuple(Pose(*p) for p in starts)) for scene, targets, starts in data["tasks"]
+        Task(family, int(scene), tuple(targets), tuple(Pose(*p) for p in starts))
+        for scene, targets, starts in data["tasks"]
     )

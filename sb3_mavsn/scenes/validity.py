@@ -44,7 +44,7 @@ class FindabilityChecker:
         self.renderer = Renderer(scene, VALIDATION_RESOLUTION, VALIDATION_RESOLUTION)
         self.min_pixels = found_min_pixels(VALIDATION_RESOLUTION, VALIDATION_RESOLUTION)
         gx, gz = np.nonzero(self.free)
-        self._points = list(zip(gx.tolist(), gz.tolist()))
+        self._points = list(zip(gx.tolist(), gz.tolist(), strict=False))
         wx, wz = grid_to_world(scene.bounds, gx, gz)
         self._world = np.stack([wx, wz], axis=1) if len(gx) else np.zeros((0, 2))
 

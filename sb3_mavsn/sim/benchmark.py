@@ -17,7 +17,12 @@ from sb3_mavsn.sim.simulator import Action, Simulator
 
 
 def agent_steps_per_second(
-    family: str, num_agents: int = 3, steps_per_task: int = 200, num_tasks: int = 10, resolution: int = 128, seed: int = 0
+    family: str,
+    num_agents: int = 3,
+    steps_per_task: int = 200,
+    num_tasks: int = 10,
+    resolution: int = 128,
+    seed: int = 0,
 ) -> float:
     """Agent-steps/s over ``num_tasks`` test tasks of ``family`` (spread over its test scenes)."""
     family_spec(family)
@@ -42,7 +47,9 @@ def sim_benchmark(resolution: int = 128, num_agents: int = 3) -> dict[str, float
     """The ``bench sim`` figures for both families."""
     return {
         "rooms_agent_steps_per_s": round(agent_steps_per_second("rooms", num_agents, resolution=resolution), 1),
-        "apartments_agent_steps_per_s": round(agent_steps_per_second("apartments", num_agents, resolution=resolution), 1),
+        "apartments_agent_steps_per_s": round(
+            agent_steps_per_second("apartments", num_agents, resolution=resolution), 1
+        ),
         "num_agents": num_agents,
         "resolution": resolution,
     }

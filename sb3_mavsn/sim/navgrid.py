@@ -29,7 +29,7 @@ YAW_STEP = {0: (0, 1), 90: (1, 0), 180: (0, -1), 270: (-1, 0)}
 def grid_shape(bounds: Rect) -> tuple[int, int]:
     """Number of grid points ``(nx, nz)`` inside ``bounds``."""
     x0, z0, x1, z1 = bounds
-    return int(round((x1 - x0) / GRID_SIZE)), int(round((z1 - z0) / GRID_SIZE))
+    return round((x1 - x0) / GRID_SIZE), round((z1 - z0) / GRID_SIZE)
 
 
 def grid_to_world(bounds: Rect, gx: int | np.ndarray, gz: int | np.ndarray) -> tuple:

@@ -130,7 +130,10 @@ class Renderer:
         r = AGENT_BODY_HALF_WIDTH
         top = self.scene.camera_height + 0.05
         boxes = np.array(
-            [(positions[a, 0] - r, 0.0, positions[a, 1] - r, positions[a, 0] + r, top, positions[a, 1] + r) for a in keep],
+            [
+                (positions[a, 0] - r, 0.0, positions[a, 1] - r, positions[a, 0] + r, top, positions[a, 1] + r)
+                for a in keep
+            ],
             dtype=np.float64,
         ).reshape(-1, 6)
         return boxes, np.array([self.agent_instance(a) for a in keep], dtype=np.int32)
@@ -156,15 +159,25 @@ class Renderer:
         instance = np.empty((H, W), dtype=np.int32)
         raycast.world_directions(rotation, self._dirs_cam, self._dirs)
         raycast.cast_shell(cam, self._dirs, self._bounds, self.scene.wall_height, depth, instance, self._face)
-        raycast.cast_boxes(cam, rotation, self.focal, self._dirs, self._boxes, self._box_inst, depth, instance, self._face)
+        raycast.cast_boxes(
+            cam, rotation, self.focal, self._dirs, self._boxes, self._box_inst, depth, instance, self._face
+        )
         if others is not None and len(others[0]):
             raycast.cast_boxes(cam, rotation, self.focal, self._dirs, others[0], others[1], depth, instance, self._face)
         semantic = np.empty((H, W), dtype=np.int16)
         colour = np.empty((H, W, 3), dtype=np.uint8) if rgb else None
         if colour is not None:
             raycast.shade(
-                cam, self._dirs, depth, instance, self._face, self._colours, self._textures,
-                self.instance_labels, colour, semantic,
+                cam,
+                self._dirs,
+                depth,
+                instance,
+                self._face,
+                self._colours,
+                self._textures,
+                self.instance_labels,
+                colour,
+                semantic,
             )
         else:
             np.take(self.instance_labels, instance, out=semantic)

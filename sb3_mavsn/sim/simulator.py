@@ -30,7 +30,7 @@ from enum import IntEnum
 import numpy as np
 
 from sb3_mavsn.scenes.model import Scene
-from sb3_mavsn.sim.navgrid import GRID_SIZE, HORIZONS, YAW_STEP, YAWS, grid_shape, grid_to_world, reachable_mask
+from sb3_mavsn.sim.navgrid import HORIZONS, YAW_STEP, YAWS, grid_shape, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import MAX_AGENTS, Renderer, View
 
 FOUND_DISTANCE = 1.0
@@ -139,7 +139,11 @@ class Simulator:
         self._poses = chosen
         self._targets = tuple(targets)
         self._target_instances = {
-            t: [(self.renderer.object_instance(k), obj.footprint) for k, obj in enumerate(self.scene.objects) if obj.category == t]
+            t: [
+                (self.renderer.object_instance(k), obj.footprint)
+                for k, obj in enumerate(self.scene.objects)
+                if obj.category == t
+            ]
             for t in self._targets
         }
         self.found_by = {}
@@ -225,7 +229,9 @@ class Simulator:
         acts = []
         for a, act in enumerate(actions):
             if isinstance(act, bool) or not isinstance(act, int | np.integer) or not 0 <= act < NUM_ACTIONS:
-                raise ValueError(f"agent {a}: action {act!r} is not an integer in 0..{NUM_ACTIONS - 1} ({[x.name for x in Action]})")
+                raise ValueError(
+                    f"agent {a}: action {act!r} is not an integer in 0..{NUM_ACTIONS - 1} ({[x.name for x in Action]})"
+                )
             acts.append(Action(int(act)))
         success = [False] * self.num_agents
         found: list[tuple[str, ...]] = [()] * self.num_agents
@@ -273,8 +279,3 @@ class Simulator:
             self._views = [None] * self.num_agents
         self._poses = new_poses
         return StepResult(success=tuple(success), found=tuple(found))
-
-    @property
-    def step_length(self) -> float:
-        """MoveAhead distance in metres."""
-        return GRID_SIZE

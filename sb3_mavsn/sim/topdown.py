@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import os
 from collections.abc import Sequence
 
@@ -14,7 +15,12 @@ from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import AGENT_COLOURS
 from sb3_mavsn.sim.simulator import Pose
 
-_ROOM_TINTS = {"Kitchen": (236, 226, 206), "LivingRoom": (214, 228, 236), "Bedroom": (226, 214, 236), "Bathroom": (206, 236, 226)}
+_ROOM_TINTS = {
+    "Kitchen": (236, 226, 206),
+    "LivingRoom": (214, 228, 236),
+    "Bedroom": (226, 214, 236),
+    "Bathroom": (206, 236, 226),
+}
 _TARGET_COLOUR = (255, 64, 200)
 
 
@@ -34,21 +40,20 @@ def draw_topdown(
     """
     x0, z0, x1, z1 = scene.bounds
     ppm = pixels_per_metre
-    width, height = int(round((x1 - x0) * ppm)), int(round((z1 - z0) * ppm))
+    width, height = round((x1 - x0) * ppm), round((z1 - z0) * ppm)
     img = np.full((height, width, 3), 60, dtype=np.uint8)
 
     def px(x: float, z: float) -> tuple[int, int]:
-        return int(round((x - x0) * ppm)), int(round((z1 - z) * ppm))
+        return round((x - x0) * ppm), round((z1 - z) * ppm)
 
     for room in scene.rooms:
         rx0, rz0, rx1, rz1 = room.rect
         cv2.rectangle(img, px(rx0, rz1), px(rx1, rz0), _ROOM_TINTS[room.room_type], thickness=-1)
-        cv2.putText(img, room.room_type, px(rx0 + 0.1, rz1 - 0.25), cv2.FONT_HERSHEY_SIMPLEX, 0.4, (90, 90, 90), 1)
     if show_grid:
         free = reachable_mask(scene)
         gx, gz = np.nonzero(free)
         wx, wz = grid_to_world(scene.bounds, gx, gz)
-        for x, z in zip(wx, wz):
+        for x, z in zip(wx, wz, strict=False):
             cv2.circle(img, px(float(x), float(z)), 1, (170, 170, 170), -1)
     for w in scene.walls:
         cv2.rectangle(img, px(w[0], w[5]), px(w[3], w[2]), (50, 50, 50), thickness=-1)
@@ -60,12 +65,22 @@ def draw_topdown(
         cv2.rectangle(img, px(ox0, oz1), px(ox1, oz0), (30, 30, 30), thickness=1)
         if obj.category in targets:
             cv2.rectangle(img, px(ox0 - 0.06, oz1 + 0.06), px(ox1 + 0.06, oz0 - 0.06), _TARGET_COLOUR, thickness=2)
+    for room in scene.rooms:
+        cv2.putText(
+            img,
+            room.room_type,
+            px(room.rect[0] + 0.1, room.rect[3] - 0.25),
+            cv2.FONT_HERSHEY_SIMPLEX,
+            0.45,
+            (20, 20, 20),
+            1,
+        )
     for a, path in enumerate(paths):
         colour = AGENT_COLOURS[a % len(AGENT_COLOURS)]
         points = [px(*(float(v) for v in grid_to_world(scene.bounds, p.gx, p.gz))) for p in path]
         if not points:
             continue
-        for p, q in zip(points, points[1:]):
+        for p, q in itertools.pairwise(points):
             cv2.line(img, p, q, colour, 2)
         cv2.circle(img, points[0], max(3, ppm // 10), colour, -1)
         last = path[-1]

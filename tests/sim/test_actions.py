@@ -335,7 +335,9 @@ def test_reset_with_bad_yaw_or_horizon_raises(scene: Scene, pose: Pose, text: st
         sim.reset([Pose(3, 3, 0), pose], ["Sofa"])
 
 
-@pytest.mark.parametrize(("targets", "text"), [(["Bed"], "'Bed'"), (["Sofa", "Toilet"], "'Toilet'"), ([], "none given")])
+@pytest.mark.parametrize(
+    ("targets", "text"), [(["Bed"], "'Bed'"), (["Sofa", "Toilet"], "'Toilet'"), ([], "none given")]
+)
 def test_reset_with_an_absent_target_raises(scene: Scene, targets: list[str], text: str) -> None:
     sim = Simulator(scene, 1)
     with pytest.raises(ValueError, match=text):

@@ -27,7 +27,8 @@ OCCLUDERS = {
 def _scene(occluder: str | None = None) -> Scene:
     extra = OCCLUDERS.get(occluder, {}) if occluder else {}
     objects = [("Fridge", FRIDGE), ("Vase", VASE), ("Apple", TINY_APPLE), ("GarbageCan", CAN)]
-    return box_room(width=6.0, depth=4.0, objects=objects + list(extra.get("objects", [])), walls=extra.get("walls", []))
+    objects += list(extra.get("objects", []))
+    return box_room(width=6.0, depth=4.0, objects=objects, walls=extra.get("walls", []))
 
 
 @pytest.fixture(scope="module")

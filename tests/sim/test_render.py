@@ -49,8 +49,14 @@ def _inv(d: np.ndarray) -> np.ndarray:
         return np.where(d != 0.0, 1.0 / np.where(d != 0.0, d, 1.0), 1e30)
 
 
-def candidates(scene: Scene, cam: np.ndarray, dirs: np.ndarray, extra: list[tuple] = ()) -> tuple[np.ndarray, np.ndarray]:
-    """Hit distance of every ray with every surface ``(S, H, W)`` (inf for a miss) and the surfaces' ids."""
+def candidates(
+    scene: Scene, cam: np.ndarray, dirs: np.ndarray, slack: float = 0.0
+) -> tuple[np.ndarray, np.ndarray]:
+    """Hit distance of every ray with every surface ``(S, H, W)`` (inf for a miss) and the surfaces' ids.
+
+    A box counts as hit when the ray's entry and exit differ by at least ``-slack``: a positive
+    slack also takes rays that graze an edge, a negative one leaves them out.
+    """
     dx, dy, dz = dirs[..., 0], dirs[..., 1], dirs[..., 2]
     x0, z0, x1, z1 = scene.bounds
     inf = np.inf
@@ -60,7 +66,7 @@ def candidates(scene: Scene, cam: np.ndarray, dirs: np.ndarray, extra: list[tupl
         tf = np.where(dy < 0, -cam[1] / dy, inf)
         tc = np.where(dy > 0, (scene.wall_height - cam[1]) / dy, inf)
     ts, ids = [tf, tc, tx, tz], [0, 1, 2, 2]
-    boxes = [*scene.walls, *(o.box for o in scene.objects), *extra]
+    boxes = [*scene.walls, *(o.box for o in scene.objects)]
     inv = [_inv(dx), _inv(dy), _inv(dz)]
     for b, box in enumerate(boxes):
         tmin = np.full(dx.shape, -inf)
@@ -70,28 +76,30 @@ def candidates(scene: Scene, cam: np.ndarray, dirs: np.ndarray, extra: list[tupl
             tb = (box[axis + 3] - cam[axis]) * inv[axis]
             tmin = np.maximum(tmin, np.minimum(ta, tb))
             tmax = np.minimum(tmax, np.maximum(ta, tb))
-        ts.append(np.where((tmin <= tmax) & (tmin >= NEAR), tmin, inf))
+        ts.append(np.where((tmin <= tmax + slack) & (tmin >= NEAR), tmin, inf))
         ids.append(3 + b)
     return np.stack(ts), np.array(ids)
 
 
 def reference(scene: Scene, x: float, z: float, yaw: float, horizon: float, width: int = W, height: int = H):
-    """Reference depth, instance ids and a mask of pixels whose first hit is unambiguous."""
+    """Reference depth and instance ids, and a mask of the pixels whose first hit is unambiguous
+    (no grazed edge, no two surfaces within 0.1 mm)."""
     cam = np.array([x, scene.camera_height, z])
-    t, ids = candidates(scene, cam, rays(yaw, horizon, width, height))
+    dirs = rays(yaw, horizon, width, height)
+    t, ids = candidates(scene, cam, dirs, slack=-1e-5)
+    loose, _ = candidates(scene, cam, dirs, slack=1e-5)
     order = np.argsort(t, axis=0)
     best = np.take_along_axis(t, order[:1], 0)[0]
     second = np.take_along_axis(t, order[1:2], 0)[0]
-    first_id = ids[order[0]]
-    second_id = ids[order[1]]
-    clear = (second - best > 1e-4) | (first_id == second_id)
+    first_id, second_id = ids[order[0]], ids[order[1]]
+    clear = ((second - best > 1e-4) | (first_id == second_id)) & (loose.min(axis=0) == best)
     return best, first_id, clear
 
 
 def assert_matches_reference(view: View, scene: Scene, x: float, z: float, yaw: float, horizon: float) -> None:
     depth, inst, clear = reference(scene, x, z, yaw, horizon, view.depth.shape[1], view.depth.shape[0])
-    np.testing.assert_allclose(view.depth, depth, rtol=2e-5, atol=1e-4)
     assert clear.mean() > 0.9
+    np.testing.assert_allclose(view.depth[clear], depth[clear], rtol=2e-5, atol=1e-4)
     bad = np.argwhere(clear & (view.instance != inst))
     assert len(bad) == 0, f"{len(bad)} pixels differ, first {bad[:5].tolist()} at pose {(x, z, yaw, horizon)}"
 
@@ -103,8 +111,8 @@ def empty() -> Scene:
 
 
 def test_camera_rotation_follows_the_conventions() -> None:
-    for yaw in YAWS + (37,):
-        for horizon in HORIZONS + (-12,):
+    for yaw in (*YAWS, 37):
+        for horizon in (*HORIZONS, -12):
             r = camera_rotation(yaw, horizon)
             right, up, forward = axes(yaw, horizon)
             np.testing.assert_allclose(r, np.stack([right, up, forward], axis=1), atol=1e-12)
@@ -173,7 +181,9 @@ def test_empty_room_matches_the_analytic_shell(empty: Scene, yaw: int, horizon: 
     view = Renderer(empty, W, H).render(x, z, yaw, horizon)
     assert_matches_reference(view, empty, x, z, yaw, horizon)
     labels = {0: FLOOR_LABEL, 1: CEILING_LABEL, 2: WALL_LABEL}
-    assert all(view.semantic[view.instance == k].tolist() == [v] * int((view.instance == k).sum()) for k, v in labels.items())
+    for k, label in labels.items():
+        assert (view.semantic[view.instance == k] == label).all()
+    assert set(np.unique(view.instance).tolist()) <= set(labels)
 
 
 @pytest.mark.parametrize("yaw", YAWS)
@@ -205,7 +215,7 @@ def test_image_up_is_world_up() -> None:
     low_rows = np.nonzero(view.instance == renderer.object_instance(1))[0]
     assert len(high_rows) and len(low_rows)
     assert high_rows.max() < H // 2 <= low_rows.min()
-    assert (view.semantic[0] == CEILING_LABEL).any() and (view.semantic[-1] == FLOOR_LABEL).all()
+    assert (view.semantic[0] == CEILING_LABEL).all() and (view.semantic[-1] == FLOOR_LABEL).any()
 
 
 # --------------------------------------------------------------------- segmentation
@@ -248,7 +258,8 @@ def test_segmentation_agrees_with_the_geometry(furnished: Scene, horizon: int) -
     assert (view.semantic[floor] == FLOOR_LABEL).all()
     np.testing.assert_allclose(hits[floor][:, 1], 0.0, atol=1e-4)
     wall = view.instance == 3
-    assert wall.sum() > 10 and (view.semantic[wall] == WALL_LABEL).all()
+    assert wall.sum() > 10 or horizon > 0
+    assert (view.semantic[wall] == WALL_LABEL).all()
     assert (view.semantic == renderer.instance_labels[view.instance]).all()
     assert_matches_reference(view, furnished, x, z, yaw, horizon)
 

@@ -1,0 +1,1 @@
+"""The embedded THOR-style simulator: navigation grid, renderer, multi-agent action semantics."""
