@@ -1,0 +1,1 @@
+"""Communication: who receives a message (the communication area) and what it costs."""
