@@ -15,6 +15,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
+import numpy as np
+
 from sb3_mavsn.scenes.catalog import ROOM_TYPES
 from sb3_mavsn.scenes.generate import generate_apartment, generate_room
 from sb3_mavsn.scenes.model import Scene
@@ -80,20 +82,29 @@ def scene_split(family: str, index: int) -> str:
 
 
 def _check_index(spec: FamilySpec, index: int) -> None:
-    if isinstance(index, bool) or not isinstance(index, int) or not 0 <= index < spec.num_scenes:
+    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < spec.num_scenes:
         raise ValueError(f"scene index {index!r} is out of range for {spec.name!r}: expected 0..{spec.num_scenes - 1}")
 
 
-@lru_cache(maxsize=256)
 def load_scene(family: str, index: int) -> Scene:
     """Generate (or fetch from the cache) scene ``index`` of ``family``.
 
     :raises ValueError: for an unknown family or an index out of range.
     """
-    spec = family_spec(family)
-    _check_index(spec, index)
+    _check_index(family_spec(family), index)
+    return _generate(family, int(index))
+
+
+@lru_cache(maxsize=256)
+def _generate(family: str, index: int) -> Scene:
+    spec = FAMILIES[family]
     seed = _FAMILY_SEEDS[family]
     if family == "rooms":
         return generate_room(family, index, room_type_of(index), seed * 1000 + index, spec.camera_height)
     layout = index // _VARIANTS
     return generate_apartment(family, index, seed * 1000 + layout, seed * 100_000 + index, spec.camera_height)
+
+
+def clear_scene_cache() -> None:
+    """Forget every generated scene (the next :func:`load_scene` regenerates it)."""
+    _generate.cache_clear()

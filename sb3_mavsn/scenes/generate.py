@@ -21,7 +21,7 @@ from sb3_mavsn.scenes.catalog import FLOOR, ROOM_TYPES, Category
 from sb3_mavsn.scenes.categories import CATEGORIES, CATEGORY_BY_NAME, KNOWN_TARGETS, UNKNOWN_TARGETS
 from sb3_mavsn.scenes.model import Box, ObjectInstance, Rect, Room, Scene, Surface
 from sb3_mavsn.scenes.validity import FindabilityChecker
-from sb3_mavsn.sim.navgrid import GRID_SIZE, components, free_mask
+from sb3_mavsn.sim.navgrid import GRID_SIZE, free_mask, num_components
 
 MIN_TARGETS_PER_SPLIT = 5
 """Each scene holds at least this many known and this many unknown target categories."""
@@ -92,7 +92,7 @@ class SceneBuilder:
     def floor_connected(self, extra: tuple[Rect, ...] = ()) -> bool:
         """Whether the free floor (with ``extra`` obstacles added) is one non-empty component."""
         free = free_mask(self.bounds, [*self._floor_rects(), *extra])
-        return bool(free.any()) and int(components(free).max()) == 1
+        return num_components(free) == 1
 
     def _colour(self, cat: Category) -> tuple[int, int, int]:
         jitter = self.rng.integers(-cat.color_jitter, cat.color_jitter + 1, size=3)

@@ -145,6 +145,33 @@ def _ordered_box(value: Any, where: str) -> Box:
     return box  # type: ignore[return-value]
 
 
+def _ordered_rect(value: Any, where: str) -> Rect:
+    rect = _floats(value, 4, where)
+    if not (rect[0] < rect[2] and rect[1] < rect[3]):
+        raise ValueError(f"malformed scene JSON: {where} is {value!r}, expected x0<x1 and z0<z1")
+    return rect  # type: ignore[return-value]
+
+
+def _positive(value: Any, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+        raise ValueError(f"malformed scene JSON: {where} is {value!r}, expected a positive number")
+    return float(value)
+
+
+def _list(data: dict[str, Any], key: str, where: str) -> list[Any]:
+    value = _require(data, key, where)
+    if not isinstance(value, list):
+        raise ValueError(f"malformed scene JSON: {key} is {value!r}, expected a list")
+    return value
+
+
+def _string(data: dict[str, Any], key: str, where: str) -> str:
+    value = _require(data, key, where)
+    if not isinstance(value, str) or not value:
+        raise ValueError(f"malformed scene JSON: {where}.{key} is {value!r}, expected a non-empty string")
+    return value
+
+
 def _surface(data: Any, where: str) -> Surface:
     texture = _require(data, "texture", where)
     if texture not in TEXTURES:
@@ -167,15 +194,16 @@ def scene_from_json(text: str) -> Scene:
     if version != SCENE_FORMAT_VERSION:
         raise ValueError(f"malformed scene JSON: format_version {version!r}, expected {SCENE_FORMAT_VERSION}")
     rooms = []
-    for i, room in enumerate(_require(data, "rooms", "scene")):
+    for i, room in enumerate(_list(data, "rooms", "scene")):
         room_type = _require(room, "room_type", f"rooms[{i}]")
         if room_type not in ROOM_TYPES:
             raise ValueError(
                 f"malformed scene JSON: rooms[{i}].room_type is {room_type!r}, expected one of {ROOM_TYPES}"
             )
-        rooms.append(Room(room_type, _floats(_require(room, "rect", f"rooms[{i}]"), 4, f"rooms[{i}].rect")))  # type: ignore[arg-type]
+        rooms.append(Room(room_type, _ordered_rect(_require(room, "rect", f"rooms[{i}]"), f"rooms[{i}].rect")))
     objects = []
-    for i, obj in enumerate(_require(data, "objects", "scene")):
+    ids: set[str] = set()
+    for i, obj in enumerate(_list(data, "objects", "scene")):
         where = f"objects[{i}]"
         category = _require(obj, "category", where)
         if category not in CATEGORY_IDS:
@@ -189,12 +217,16 @@ def scene_from_json(text: str) -> Scene:
         room_index = _require(obj, "room", where)
         if not (isinstance(room_index, int) and 0 <= room_index < len(rooms)):
             raise ValueError(f"malformed scene JSON: {where}.room is {room_index!r}, expected 0..{len(rooms) - 1}")
+        object_id = _string(obj, "object_id", where)
+        if object_id in ids:
+            raise ValueError(f"malformed scene JSON: {where}.object_id {object_id!r} is used twice")
+        ids.add(object_id)
         texture = _require(obj, "texture", where)
         if texture not in TEXTURES:
             raise ValueError(f"malformed scene JSON: {where}.texture is {texture!r}, expected one of {TEXTURES}")
         objects.append(
             ObjectInstance(
-                object_id=str(_require(obj, "object_id", where)),
+                object_id=object_id,
                 category=category,
                 box=_ordered_box(_require(obj, "box", where), f"{where}.box"),
                 color=_colour(_require(obj, "color", where), f"{where}.color"),
@@ -208,13 +240,13 @@ def scene_from_json(text: str) -> Scene:
     if not isinstance(index, int):
         raise ValueError(f"malformed scene JSON: index is {index!r}, expected an integer")
     return Scene(
-        family=str(_require(data, "family", "scene")),
+        family=_string(data, "family", "scene"),
         index=index,
-        bounds=_floats(_require(data, "bounds", "scene"), 4, "bounds"),  # type: ignore[arg-type]
-        wall_height=float(_require(data, "wall_height", "scene")),
-        camera_height=float(_require(data, "camera_height", "scene")),
+        bounds=_ordered_rect(_require(data, "bounds", "scene"), "bounds"),
+        wall_height=_positive(_require(data, "wall_height", "scene"), "wall_height"),
+        camera_height=_positive(_require(data, "camera_height", "scene"), "camera_height"),
         rooms=tuple(rooms),
-        walls=tuple(_ordered_box(w, f"walls[{i}]") for i, w in enumerate(_require(data, "walls", "scene"))),
+        walls=tuple(_ordered_box(w, f"walls[{i}]") for i, w in enumerate(_list(data, "walls", "scene"))),
         objects=tuple(objects),
         floor=_surface(_require(data, "floor", "scene"), "floor"),
         wall=_surface(_require(data, "wall", "scene"), "wall"),

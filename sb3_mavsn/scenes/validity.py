@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from sb3_mavsn.scenes.model import Scene
-from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, components, grid_to_world, reachable_mask
+from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, grid_to_world, num_components, reachable_mask
 from sb3_mavsn.sim.render import Renderer
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Pose, found_min_pixels
 
@@ -81,7 +81,6 @@ class FindabilityChecker:
 def check_scene(scene: Scene) -> ValidityReport:
     """Check that the reachable floor is connected and every object can be found."""
     free = reachable_mask(scene)
-    labels = components(free)
     checker = FindabilityChecker(scene, free)
     unfindable = tuple(obj.object_id for k, obj in enumerate(scene.objects) if checker.find_pose(k) is None)
-    return ValidityReport(connected=int(labels.max()) == 1, free_points=int(free.sum()), unfindable=unfindable)
+    return ValidityReport(connected=num_components(free) == 1, free_points=int(free.sum()), unfindable=unfindable)

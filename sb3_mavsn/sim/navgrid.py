@@ -60,8 +60,15 @@ def free_mask(bounds: Rect, rects: list[Rect], radius: float = AGENT_RADIUS) -> 
 
 def components(mask: np.ndarray) -> np.ndarray:
     """Label the 4-connected components of ``mask`` (0 = not in mask, then 1, 2, ...)."""
+    if mask.size == 0:
+        return np.zeros(mask.shape, dtype=np.int32)
     _, labels = cv2.connectedComponents(mask.astype(np.uint8), connectivity=4)
     return labels.astype(np.int32)
+
+
+def num_components(mask: np.ndarray) -> int:
+    """Number of 4-connected components of ``mask`` (0 for an empty mask)."""
+    return int(components(mask).max(initial=0))
 
 
 def reachable_mask(scene: Scene) -> np.ndarray:

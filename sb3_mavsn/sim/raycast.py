@@ -23,17 +23,6 @@ _BIG = 1e30
 
 
 @njit(cache=True, fastmath=True)
-def world_directions(rotation: np.ndarray, dirs_cam: np.ndarray, out: np.ndarray) -> None:
-    """Rotate the camera-frame pixel directions ``(H, W, 3)`` into the world frame."""
-    H, W, _ = dirs_cam.shape
-    for i in range(H):
-        for j in range(W):
-            a, b, c = dirs_cam[i, j, 0], dirs_cam[i, j, 1], dirs_cam[i, j, 2]
-            for k in range(3):
-                out[i, j, k] = rotation[k, 0] * a + rotation[k, 1] * b + rotation[k, 2] * c
-
-
-@njit(cache=True, fastmath=True)
 def cast_shell(
     cam: np.ndarray,
     dirs: np.ndarray,
@@ -43,48 +32,89 @@ def cast_shell(
     inst: np.ndarray,
     face: np.ndarray,
 ) -> None:
-    """First hit of every ray with the shell: floor (instance 0), ceiling (1), outer walls (2)."""
-    H, W, _ = dirs.shape
+    """First hit of every ray ``(P, 3)`` with the shell: floor (instance 0), ceiling (1), outer walls (2)."""
     x0, z0, x1, z1 = bounds[0], bounds[1], bounds[2], bounds[3]
-    for i in range(H):
-        for j in range(W):
-            dx, dy, dz = dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2]
-            t = _BIG
+    for p in range(dirs.shape[0]):
+        dx, dy, dz = dirs[p, 0], dirs[p, 1], dirs[p, 2]
+        t = _BIG
+        f = 0
+        n = 2
+        if dx > 0.0:
+            t = (x1 - cam[0]) / dx
             f = 0
-            n = 2
-            if dx > 0.0:
-                t = (x1 - cam[0]) / dx
-                f = 0
-            elif dx < 0.0:
-                t = (x0 - cam[0]) / dx
-                f = 1
-            if dz > 0.0:
-                tz = (z1 - cam[2]) / dz
-                if tz < t:
-                    t, f = tz, 4
-            elif dz < 0.0:
-                tz = (z0 - cam[2]) / dz
-                if tz < t:
-                    t, f = tz, 5
-            if dy < 0.0:
-                ty = -cam[1] / dy
-                if ty < t:
-                    t, f, n = ty, 3, 0
-            elif dy > 0.0:
-                ty = (ceiling - cam[1]) / dy
-                if ty < t:
-                    t, f, n = ty, 2, 1
-            depth[i, j] = t
-            inst[i, j] = n
-            face[i, j] = f
+        elif dx < 0.0:
+            t = (x0 - cam[0]) / dx
+            f = 1
+        if dz > 0.0:
+            tz = (z1 - cam[2]) / dz
+            if tz < t:
+                t, f = tz, 4
+        elif dz < 0.0:
+            tz = (z0 - cam[2]) / dz
+            if tz < t:
+                t, f = tz, 5
+        if dy < 0.0:
+            ty = -cam[1] / dy
+            if ty < t:
+                t, f, n = ty, 3, 0
+        elif dy > 0.0:
+            ty = (ceiling - cam[1]) / dy
+            if ty < t:
+                t, f, n = ty, 2, 1
+        depth[p] = t
+        inst[p] = n
+        face[p] = f
 
 
 @njit(cache=True, fastmath=True)
-def _project(cam: np.ndarray, rotation: np.ndarray, p: np.ndarray, out: np.ndarray) -> None:
-    """Camera-frame coordinates of world point ``p`` (rotation transposed)."""
-    vx, vy, vz = p[0] - cam[0], p[1] - cam[1], p[2] - cam[2]
-    for k in range(3):
-        out[k] = rotation[0, k] * vx + rotation[1, k] * vy + rotation[2, k] * vz
+def _screen_rect(
+    cam: np.ndarray, rotation: np.ndarray, focal: float, width: int, height: int, box: np.ndarray
+) -> tuple[int, int, int, int]:
+    """Pixel rows ``i0..i1`` and columns ``j0..j1`` that can see ``box`` (empty when ``i0 > i1``).
+
+    The bounding rectangle of the projected corners in front of the near plane and of the
+    points where the box's edges cross it: it contains the whole visible projection.
+    """
+    corners = np.empty((8, 3))
+    n_front = 0
+    for k in range(8):
+        vx = (box[3] if k & 1 else box[0]) - cam[0]
+        vy = (box[4] if k & 2 else box[1]) - cam[1]
+        vz = (box[5] if k & 4 else box[2]) - cam[2]
+        for c in range(3):
+            corners[k, c] = rotation[0, c] * vx + rotation[1, c] * vy + rotation[2, c] * vz
+        if corners[k, 2] >= NEAR:
+            n_front += 1
+    if n_front == 0:
+        return 1, 0, 1, 0
+    umin, umax, vmin, vmax = _BIG, -_BIG, _BIG, -_BIG
+    for k in range(8):
+        if corners[k, 2] >= NEAR:
+            u = corners[k, 0] / corners[k, 2]
+            v = corners[k, 1] / corners[k, 2]
+            umin, umax = min(umin, u), max(umax, u)
+            vmin, vmax = min(vmin, v), max(vmax, v)
+    if n_front < 8:
+        for k in range(8):
+            for bit in (1, 2, 4):
+                m = k | bit
+                if m == k:
+                    continue
+                za, zb = corners[k, 2], corners[m, 2]
+                if (za < NEAR) != (zb < NEAR):
+                    s = (NEAR - za) / (zb - za)
+                    u = (corners[k, 0] + s * (corners[m, 0] - corners[k, 0])) / NEAR
+                    v = (corners[k, 1] + s * (corners[m, 1] - corners[k, 1])) / NEAR
+                    umin, umax = min(umin, u), max(umax, u)
+                    vmin, vmax = min(vmin, v), max(vmax, v)
+    # Pixel j's centre sits at u = (j + 0.5 - W/2) / focal; rows grow downwards.
+    j0 = max(0, int(np.floor(umin * focal + 0.5 * width - 0.5)))
+    j1 = min(width - 1, int(np.ceil(umax * focal + 0.5 * width - 0.5)))
+    i0 = max(0, int(np.floor(-vmax * focal + 0.5 * height - 0.5)))
+    i1 = min(height - 1, int(np.ceil(-vmin * focal + 0.5 * height - 0.5)))
+    if j0 > j1:
+        return 1, 0, 1, 0
+    return i0, i1, j0, j1
 
 
 @njit(cache=True, fastmath=True)
@@ -92,85 +122,46 @@ def cast_boxes(
     cam: np.ndarray,
     rotation: np.ndarray,
     focal: float,
-    dirs: np.ndarray,
+    width: int,
+    inv_dirs: np.ndarray,
     boxes: np.ndarray,
     box_inst: np.ndarray,
     depth: np.ndarray,
     inst: np.ndarray,
     face: np.ndarray,
 ) -> None:
-    """Draw boxes ``(B, 6)`` into the z-buffer ``depth`` with their instance ids and faces."""
-    H, W, _ = dirs.shape
-    corners = np.empty((8, 3))
-    world = np.empty(3)
-    cpt = np.empty(3)
-    half_w = 0.5 * W
-    half_h = 0.5 * H
+    """Draw boxes ``(B, 6)`` into the z-buffer ``depth`` ``(P,)`` with their instance ids and faces.
+
+    ``inv_dirs`` holds ``1 / direction`` per pixel (a huge value for a zero component).
+    """
+    height = depth.shape[0] // width
     for b in range(boxes.shape[0]):
-        bx0, by0, bz0, bx1, by1, bz1 = boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], boxes[b, 4], boxes[b, 5]
-        # Camera-frame corners; corner k has x from bit 0, y from bit 1, z from bit 2.
-        n_front = 0
-        for k in range(8):
-            world[0] = bx1 if k & 1 else bx0
-            world[1] = by1 if k & 2 else by0
-            world[2] = bz1 if k & 4 else bz0
-            _project(cam, rotation, world, cpt)
-            corners[k, 0], corners[k, 1], corners[k, 2] = cpt[0], cpt[1], cpt[2]
-            if cpt[2] >= NEAR:
-                n_front += 1
-        if n_front == 0:
+        i0, i1, j0, j1 = _screen_rect(cam, rotation, focal, width, height, boxes[b])
+        if i0 > i1:
             continue
-        umin, umax, vmin, vmax = _BIG, -_BIG, _BIG, -_BIG
-        for k in range(8):
-            if corners[k, 2] >= NEAR:
-                u = corners[k, 0] / corners[k, 2]
-                v = corners[k, 1] / corners[k, 2]
-                umin, umax = min(umin, u), max(umax, u)
-                vmin, vmax = min(vmin, v), max(vmax, v)
-        if n_front < 8:
-            # Edges crossing the near plane contribute their crossing points.
-            for k in range(8):
-                for bit in (1, 2, 4):
-                    m = k | bit
-                    if m == k:
-                        continue
-                    za, zb = corners[k, 2], corners[m, 2]
-                    if (za < NEAR) != (zb < NEAR):
-                        s = (NEAR - za) / (zb - za)
-                        u = (corners[k, 0] + s * (corners[m, 0] - corners[k, 0])) / NEAR
-                        v = (corners[k, 1] + s * (corners[m, 1] - corners[k, 1])) / NEAR
-                        umin, umax = min(umin, u), max(umax, u)
-                        vmin, vmax = min(vmin, v), max(vmax, v)
-        # Pixel j's centre sits at u = (j + 0.5 - W/2) / focal; rows grow downwards.
-        j0 = max(0, int(np.floor(umin * focal + half_w - 0.5)))
-        j1 = min(W - 1, int(np.ceil(umax * focal + half_w - 0.5)))
-        i0 = max(0, int(np.floor(-vmax * focal + half_h - 0.5)))
-        i1 = min(H - 1, int(np.ceil(-vmin * focal + half_h - 0.5)))
-        if j0 > j1 or i0 > i1:
-            continue
+        ax0, ax1 = boxes[b, 0] - cam[0], boxes[b, 3] - cam[0]
+        ay0, ay1 = boxes[b, 1] - cam[1], boxes[b, 4] - cam[1]
+        az0, az1 = boxes[b, 2] - cam[2], boxes[b, 5] - cam[2]
         ident = box_inst[b]
         for i in range(i0, i1 + 1):
-            for j in range(j0, j1 + 1):
-                dx, dy, dz = dirs[i, j, 0], dirs[i, j, 1], dirs[i, j, 2]
-                ix = 1.0 / dx if dx != 0.0 else _BIG
-                iy = 1.0 / dy if dy != 0.0 else _BIG
-                iz = 1.0 / dz if dz != 0.0 else _BIG
-                ta, tb = (bx0 - cam[0]) * ix, (bx1 - cam[0]) * ix
+            for p in range(i * width + j0, i * width + j1 + 1):
+                ix, iy, iz = inv_dirs[p, 0], inv_dirs[p, 1], inv_dirs[p, 2]
+                ta, tb = ax0 * ix, ax1 * ix
                 tmin, tmax, f = min(ta, tb), max(ta, tb), (0 if ix > 0 else 1)
-                ta, tb = (by0 - cam[1]) * iy, (by1 - cam[1]) * iy
+                ta, tb = ay0 * iy, ay1 * iy
                 lo, hi = min(ta, tb), max(ta, tb)
                 if lo > tmin:
                     tmin, f = lo, (2 if iy > 0 else 3)
                 tmax = min(tmax, hi)
-                ta, tb = (bz0 - cam[2]) * iz, (bz1 - cam[2]) * iz
+                ta, tb = az0 * iz, az1 * iz
                 lo, hi = min(ta, tb), max(ta, tb)
                 if lo > tmin:
                     tmin, f = lo, (4 if iz > 0 else 5)
                 tmax = min(tmax, hi)
-                if tmin <= tmax and tmin >= NEAR and tmin < depth[i, j]:
-                    depth[i, j] = tmin
-                    inst[i, j] = ident
-                    face[i, j] = f
+                if tmin <= tmax and tmin >= NEAR and tmin < depth[p]:
+                    depth[p] = tmin
+                    inst[p] = ident
+                    face[p] = f
 
 
 TEXTURE_TILE = 128
@@ -222,35 +213,33 @@ def _shade(
     rgb: np.ndarray,
     semantic: np.ndarray,
 ) -> None:
-    H, W = depth.shape
     scale = TEXTURE_TILE / TEXTURE_TILE_METRES
     mask = TEXTURE_TILE - 1
     texels = TEXTURE_TILE * TEXTURE_TILE
     flat = tiles.ravel()
-    for i in range(H):
-        for j in range(W):
-            t = depth[i, j]
-            n = inst[i, j]
-            f = face[i, j]
-            px = cam[0] + t * dirs[i, j, 0]
-            py = cam[1] + t * dirs[i, j, 1]
-            pz = cam[2] + t * dirs[i, j, 2]
-            if f < 2:
-                u, v = pz, py
-            elif f < 4:
-                u, v = px, pz
-            else:
-                u, v = px, py
-            # Shift the phase per instance so two instances of a category differ; the
-            # offset keeps coordinates positive, so truncation is a floor.
-            a = int((u + 64.0 + 0.37 * n) * scale) & mask
-            b = int((v + 64.0 + 0.61 * n) * scale) & mask
-            pat = flat[inst_texture[n] * texels + a * TEXTURE_TILE + b]
-            k = face_light[f] * (0.82 + 0.36 * pat) * (1.0 - 0.03 * t if t < 10.0 else 0.7)
-            for c in range(3):
-                val = inst_color[n, c] * k
-                rgb[i, j, c] = np.uint8(255.0 if val > 255.0 else val)
-            semantic[i, j] = inst_label[n]
+    for p in range(depth.shape[0]):
+        t = depth[p]
+        n = inst[p]
+        f = face[p]
+        px = cam[0] + t * dirs[p, 0]
+        py = cam[1] + t * dirs[p, 1]
+        pz = cam[2] + t * dirs[p, 2]
+        if f < 2:
+            u, v = pz, py
+        elif f < 4:
+            u, v = px, pz
+        else:
+            u, v = px, py
+        # Shift the phase per instance so two instances of a category differ; the offset
+        # keeps coordinates positive, so truncation is a floor.
+        a = int((u + 64.0 + 0.37 * n) * scale) & mask
+        b = int((v + 64.0 + 0.61 * n) * scale) & mask
+        pat = flat[inst_texture[n] * texels + a * TEXTURE_TILE + b]
+        k = face_light[f] * (0.82 + 0.36 * pat) * (1.0 - 0.03 * t if t < 10.0 else 0.7)
+        for c in range(3):
+            val = inst_color[n, c] * k
+            rgb[p, c] = np.uint8(255.0 if val > 255.0 else val)
+        semantic[p] = inst_label[n]
 
 
 def shade(
@@ -265,7 +254,7 @@ def shade(
     rgb: np.ndarray,
     semantic: np.ndarray,
 ) -> None:
-    """Fill ``rgb`` (uint8) and ``semantic`` from the cast buffers.
+    """Fill ``rgb`` ``(P, 3)`` uint8 and ``semantic`` ``(P,)`` from the flat cast buffers.
 
     Colour = instance colour x texture x Lambert shading by face orientation x a mild
     fall-off with distance, so one category looks different across instances, faces,

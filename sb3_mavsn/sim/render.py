@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
@@ -76,6 +77,25 @@ def pixel_directions(width: int, height: int) -> tuple[np.ndarray, float]:
     return dirs, focal
 
 
+@lru_cache(maxsize=128)
+def direction_table(
+    width: int, height: int, yaw_deg: float, horizon_deg: float
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """World-frame ray directions ``(H*W, 3)`` of every pixel, their inverses and the rotation.
+
+    Cached per orientation: agents only ever use 4 yaws x 4 horizons, so rendering never
+    rotates rays. Inverse components of axis-parallel rays are a huge finite number.
+    """
+    rotation = camera_rotation(yaw_deg, horizon_deg)
+    dirs_cam, _ = pixel_directions(width, height)
+    dirs = np.ascontiguousarray(dirs_cam.reshape(-1, 3) @ rotation.T)
+    with np.errstate(divide="ignore"):
+        inv = np.where(dirs != 0.0, 1.0 / np.where(dirs != 0.0, dirs, 1.0), 1e30)
+    for array in (dirs, inv, rotation):
+        array.setflags(write=False)
+    return dirs, inv, rotation
+
+
 class Renderer:
     """Draws egocentric views of one scene for up to :data:`MAX_AGENTS` agents.
 
@@ -90,9 +110,8 @@ class Renderer:
                 raise ValueError(f"{name} is {value!r}; expected an integer number of pixels in 8..2048")
         self.scene = scene
         self.width, self.height = int(width), int(height)
-        self._dirs_cam, self.focal = pixel_directions(self.width, self.height)
-        self._dirs = np.empty_like(self._dirs_cam)
-        self._face = np.empty((self.height, self.width), dtype=np.int8)
+        _, self.focal = pixel_directions(self.width, self.height)
+        self._face = np.empty(self.height * self.width, dtype=np.int8)
         self._bounds = np.array(scene.bounds, dtype=np.float64)
         n_walls = len(scene.walls)
         self._first_object = 3 + n_walls
@@ -153,32 +172,26 @@ class Renderer:
         :param rgb: also shade the colour image (skip it for visibility checks).
         """
         cam = np.array([x, self.scene.camera_height, z], dtype=np.float64)
-        rotation = camera_rotation(yaw_deg, horizon_deg)
+        dirs, inv, rotation = direction_table(self.width, self.height, float(yaw_deg), float(horizon_deg))
         H, W = self.height, self.width
-        depth = np.empty((H, W), dtype=np.float32)
-        instance = np.empty((H, W), dtype=np.int32)
-        raycast.world_directions(rotation, self._dirs_cam, self._dirs)
-        raycast.cast_shell(cam, self._dirs, self._bounds, self.scene.wall_height, depth, instance, self._face)
-        raycast.cast_boxes(
-            cam, rotation, self.focal, self._dirs, self._boxes, self._box_inst, depth, instance, self._face
-        )
+        depth = np.empty(H * W, dtype=np.float32)
+        instance = np.empty(H * W, dtype=np.int32)
+        face = self._face
+        raycast.cast_shell(cam, dirs, self._bounds, self.scene.wall_height, depth, instance, face)
+        raycast.cast_boxes(cam, rotation, self.focal, W, inv, self._boxes, self._box_inst, depth, instance, face)
         if others is not None and len(others[0]):
-            raycast.cast_boxes(cam, rotation, self.focal, self._dirs, others[0], others[1], depth, instance, self._face)
-        semantic = np.empty((H, W), dtype=np.int16)
-        colour = np.empty((H, W, 3), dtype=np.uint8) if rgb else None
+            raycast.cast_boxes(cam, rotation, self.focal, W, inv, others[0], others[1], depth, instance, face)
+        semantic = np.empty(H * W, dtype=np.int16)
+        colour = np.empty((H * W, 3), dtype=np.uint8) if rgb else None
         if colour is not None:
             raycast.shade(
-                cam,
-                self._dirs,
-                depth,
-                instance,
-                self._face,
-                self._colours,
-                self._textures,
-                self.instance_labels,
-                colour,
-                semantic,
+                cam, dirs, depth, instance, face, self._colours, self._textures, self.instance_labels, colour, semantic
             )
         else:
             np.take(self.instance_labels, instance, out=semantic)
-        return View(rgb=colour, depth=depth, semantic=semantic, instance=instance)
+        return View(
+            rgb=None if colour is None else colour.reshape(H, W, 3),
+            depth=depth.reshape(H, W),
+            semantic=semantic.reshape(H, W),
+            instance=instance.reshape(H, W),
+        )

@@ -97,7 +97,11 @@ class Simulator:
     """
 
     def __init__(self, scene: Scene, num_agents: int, width: int = 128, height: int = 128) -> None:
-        if not isinstance(num_agents, int | np.integer) or not 1 <= num_agents <= MAX_AGENTS:
+        if (
+            isinstance(num_agents, bool)
+            or not isinstance(num_agents, int | np.integer)
+            or not 1 <= num_agents <= MAX_AGENTS
+        ):
             raise ValueError(f"num_agents is {num_agents!r}; expected an integer in 1..{MAX_AGENTS}")
         self.scene = scene
         self.num_agents = int(num_agents)
@@ -124,6 +128,10 @@ class Simulator:
         chosen = list(poses[: self.num_agents])
         nx, nz = grid_shape(self.scene.bounds)
         for a, p in enumerate(chosen):
+            for name in ("gx", "gz", "yaw", "horizon"):
+                value = getattr(p, name)
+                if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                    raise ValueError(f"agent {a}: {name} {value!r} is not an integer")
             if p.yaw not in YAWS:
                 raise ValueError(f"agent {a}: yaw {p.yaw!r} is not one of {YAWS}")
             if p.horizon not in HORIZONS:
@@ -132,6 +140,8 @@ class Simulator:
                 raise ValueError(f"agent {a}: grid point ({p.gx}, {p.gz}) is not free floor of {self.scene.name}")
         if len({(p.gx, p.gz) for p in chosen}) < len(chosen):
             raise ValueError(f"start poses {chosen} put two agents on one grid point")
+        if len(set(targets)) != len(targets):
+            raise ValueError(f"targets {list(targets)!r} repeat a category; each target must be distinct")
         present = self.scene.categories()
         missing = [t for t in targets if t not in present]
         if missing or not targets:
@@ -186,7 +196,11 @@ class Simulator:
 
     # --------------------------------------------------------------- sensing
     def view(self, a: int, rgb: bool = True) -> View:
-        """Render agent ``a``'s egocentric view of the current state (fresh arrays)."""
+        """Agent ``a``'s egocentric view of the current state.
+
+        The arrays are read-only: the simulator keeps the view (Found is judged on it) until
+        an agent moves, so callers that want to modify them copy first.
+        """
         p = self._pose(a)
         cached = self._views[a]
         if cached is not None and (cached.rgb is not None or not rgb):
@@ -195,11 +209,14 @@ class Simulator:
         positions = np.array([self.position(b) for b in range(self.num_agents)], dtype=np.float64)
         others = self.renderer.agent_boxes(positions, skip=a)
         view = self.renderer.render(x, z, p.yaw, p.horizon, others=others, rgb=rgb)
+        for array in (view.rgb, view.depth, view.semantic, view.instance):
+            if array is not None:
+                array.setflags(write=False)
         self._views[a] = view
         return view
 
     def observe(self, rgb: bool = True) -> list[View]:
-        """Views of all agents (the env copies them; the simulator keeps them until the next step)."""
+        """Views of all agents (read-only, see :meth:`view`)."""
         return [self.view(a, rgb) for a in range(self.num_agents)]
 
     def visible_targets(self, a: int) -> tuple[str, ...]:

@@ -11,7 +11,7 @@ import pytest
 
 from sb3_mavsn.scenes.catalog import ROOM_TYPES
 from sb3_mavsn.scenes.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
-from sb3_mavsn.scenes.families import FAMILIES, family_spec, load_scene, room_type_of, scene_split
+from sb3_mavsn.scenes.families import FAMILIES, clear_scene_cache, family_spec, load_scene, room_type_of, scene_split
 from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.scenes.validity import check_scene
 from sb3_mavsn.sim.navgrid import GRID_SIZE
@@ -29,10 +29,10 @@ def _sha(scene: Scene) -> str:
 # ------------------------------------------------------------------------ determinism
 @pytest.mark.parametrize(("family", "index"), [("rooms", 37), ("apartments", 61)])
 def test_regeneration_is_identical(family: str, index: int) -> None:
-    load_scene.cache_clear()
+    clear_scene_cache()
     first = load_scene(family, index)
     assert load_scene(family, index) is first, "load_scene caches"
-    load_scene.cache_clear()
+    clear_scene_cache()
     second = load_scene(family, index)
     assert second is not first
     assert second == first
@@ -85,12 +85,11 @@ def test_index_out_of_range_raises_naming_it(family: str, index: object, text: s
 
 @pytest.mark.parametrize("index", [True, 2.0])
 def test_non_int_index_raises_on_a_cold_cache(index: object) -> None:
-    load_scene.cache_clear()
+    clear_scene_cache()
     with pytest.raises(ValueError, match=rf"scene index {index!r}"):
         load_scene("rooms", index)  # type: ignore[arg-type]
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: lru_cache(typed=False) serves rooms/1 for True and 1.0 once cached")
 @pytest.mark.parametrize("index", [True, 1.0])
 def test_non_int_index_raises_on_a_warm_cache(index: object) -> None:
     load_scene("rooms", 1)
@@ -209,3 +208,8 @@ def test_validity_catches_a_room_with_no_floor() -> None:
 
 def test_an_empty_fixture_room_is_valid() -> None:
     assert check_scene(box_room(objects=[("Sofa", (1.0, 0.0, 3.0, 3.0, 0.8, 3.8))])).valid
+
+
+def test_validity_of_a_room_smaller_than_one_grid_cell() -> None:
+    report = check_scene(box_room(0.1, 0.1))  # grid_shape (0, 0)
+    assert report.free_points == 0 and not report.valid

@@ -185,7 +185,6 @@ def test_every_catalog_category_loads(fixture_scene: Scene) -> None:
     assert [o.category for o in back.objects] == list(CATEGORY_IDS)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: scene_from_json leaks TypeError or unnamed errors for ill-typed fields")
 @pytest.mark.parametrize(
     ("field", "value"),
     [("wall_height", None), ("camera_height", "high"), ("objects", 5), ("rooms", None), ("walls", None)],
@@ -195,7 +194,6 @@ def test_ill_typed_fields_raise_value_error_naming_them(fixture_scene: Scene, fi
         scene_from_json(_mutated(fixture_scene, _set(field, value)))
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: scene_from_json checks box ordering but not that of bounds and room rects")
 @pytest.mark.parametrize(("field", "value"), [("bounds", [5.0, 0.0, 0.0, 3.5]), ("rooms.0.rect", [5.0, 3.5, 0.0, 0.0])])
 def test_unordered_rects_are_rejected(fixture_scene: Scene, field: str, value: Any) -> None:
     with pytest.raises(ValueError, match=field.split(".")[0]):

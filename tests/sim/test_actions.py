@@ -59,7 +59,6 @@ def test_move_ahead_goes_one_step_along_the_yaw(scene: Scene, yaw: int, horizon:
     x1, z1 = sim.position(0)
     assert x1 - x0 == pytest.approx(GRID_SIZE * math.sin(math.radians(yaw)), abs=1e-12)
     assert z1 - z0 == pytest.approx(GRID_SIZE * math.cos(math.radians(yaw)), abs=1e-12)
-    assert sim.step_length == 0.25
 
 
 @pytest.mark.parametrize(
@@ -352,7 +351,6 @@ def test_a_failed_reset_keeps_the_previous_episode(scene: Scene) -> None:
     assert sim.targets == ("Sofa",)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: Simulator.reset indexes free[] with the raw gx; a float gives IndexError")
 def test_reset_with_a_float_grid_point_raises_value_error(scene: Scene) -> None:
     sim = Simulator(scene, 1)
     with pytest.raises(ValueError, match=r"7\.5"):

@@ -220,7 +220,6 @@ def test_reset_clears_what_was_found(scene: Scene) -> None:
     assert sim.step([A.FOUND]).success == (True,)
 
 
-@pytest.mark.xfail(strict=True, reason="BUG: a repeated target is never all_found (found_by dedups, targets does not)")
 def test_repeated_target_is_rejected_or_counted_once(scene: Scene) -> None:
     sim = Simulator(scene, 1)
     try:
@@ -231,3 +230,12 @@ def test_repeated_target_is_rejected_or_counted_once(scene: Scene) -> None:
     result = sim.step([A.FOUND])
     assert result.found == (("Fridge",),)
     assert sim.all_found
+
+
+def test_returned_views_are_read_only_so_found_cannot_be_tampered_with(scene: Scene) -> None:
+    sim = make(scene, [Pose(7, 2, 0)], ["Fridge"])
+    view = sim.view(0)
+    for array in (view.rgb, view.depth, view.semantic, view.instance):
+        with pytest.raises(ValueError, match="read-only"):
+            array[:] = 0
+    assert sim.step([A.FOUND]).success == (True,)

@@ -43,5 +43,5 @@ def test_two_agents_split_the_targets_and_the_makespan_counts(room) -> None:
 def test_bad_targets_raise(room) -> None:
     with pytest.raises(ValueError, match="'Sofa'"):
         optimal_steps(room, ["Sofa"], [Pose(5, 8, 0)])
-    with pytest.raises(ValueError, match="1..5"):
+    with pytest.raises(ValueError, match=r"1\.\.5"):
         optimal_steps(room, [], [Pose(5, 8, 0)])
