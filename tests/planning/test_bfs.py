@@ -35,7 +35,7 @@ def test_one_occupied_cell_blocks_the_points_within_the_agent_radius() -> None:
     occupied[40, 40] = 1  # the cell x, z in [2.00, 2.05)
     blocked = blocked_points(occupied, GRID)
     # Points at x = (g + 0.5) * 0.25; the cell is within 0.2 m of x = 1.875 and 2.125 (g = 7, 8).
-    assert set(zip(*np.nonzero(blocked))) == {(7, 7), (7, 8), (8, 7), (8, 8)}
+    assert set(zip(*np.nonzero(blocked), strict=False)) == {(7, 7), (7, 8), (8, 7), (8, 8)}
 
 
 def test_moves_straight_when_facing_a_free_goal() -> None:
