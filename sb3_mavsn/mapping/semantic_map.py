@@ -1,0 +1,432 @@
+"""The paper's top-down semantic map: labelled depth pixels -> 3-D points -> voxels -> 5 cm map.
+
+Every labelled pixel is back-projected with its depth and the camera pose into a world point,
+the point falls into a voxel of :data:`CELL_SIZE` x :data:`VOXEL_HEIGHT` x :data:`CELL_SIZE`,
+and the voxels are summed over height into a map of ``K + 2`` channels
+(``K`` = :data:`~sb3_mavsn.scenes.labels.NUM_CATEGORIES`):
+
+- channel ``c < K``: category ``c`` (label id ``c + 4``); the structural labels (floor, wall,
+  ceiling, agent) have no class channel;
+- channel :data:`OCCUPIED` (``K``): points of any label except Agent whose height lies in the
+  obstacle band :data:`OCCUPIED_MIN_HEIGHT` .. ``camera_height +``
+  :data:`OCCUPIED_HEADROOM`: everything an agent would bump into. The band starts at 5 cm so
+  floor points never count (depth is exact, and pushed points stay within 5 mm of their
+  surface) while the lowest things that block walking in the simulator (a tennis racket
+  lying on the floor is 6 cm tall) do; it ends 10 cm above the camera because the agent's body
+  is ``camera_height + 0.05`` tall and nothing above it is in the way. Other agents' bodies are
+  left out: they move, and a stale obstacle would block the planner;
+- channel :data:`EXPLORED` (``K + 1``): 1 where a back-projected point of any label (floor
+  and other agents included) fell into the column, i.e. the cells the camera has seen; the floor under the rays
+  between the camera and what they hit is *not* marked (it was not seen).
+
+**Cell values.** A class or occupied cell holds the number of distinct 5 cm voxels of that
+channel in its column in one frame (the paper's sum over height), saturated at ``cap``
+(:data:`MAP_CAP` = 4 by default, so 20 cm of observed surface saturates; a small object such
+as an Apple still reaches 2-3 and stays salient next to furniture). Frames are merged into
+the map by element-wise **max**, and so are the maps received from other agents: max is
+commutative, associative and idempotent, so receiving the same map twice changes nothing,
+which a saturating sum would not give. Maps are uint8 ``(K + 2, L, W)`` with values
+``0 .. cap``, channel-first, so SB3 does not take them for images (see DESIGN.md).
+
+**Frame** (:class:`MapFrame`): cell ``(i, j)`` covers ``x0 + i * CELL_SIZE .. x0 + (i + 1) *
+CELL_SIZE`` and likewise ``z`` from ``z0``, where ``(x0, z0)`` is the scene's outer corner. By
+default the map is exactly the scene bounds; a larger fixed ``shape`` (one size for a whole
+family, e.g. ``(240, 192)`` for 12 x 9.6 m apartments) pads it beyond ``x1``/``z1`` with cells
+that stay zero. Points are clamped into the bounds, so the implicit outer walls land in the
+one-cell rim inside the bounds.
+
+**Range.** Pixels labelled Ceiling, and pixels whose depth (along the optical axis) is not in
+``(0, MAX_DEPTH]`` with :data:`MAX_DEPTH` = 5 m (a THOR-like depth camera's useful range), are
+ignored. Each point is pushed :data:`SURFACE_PUSH` (5 mm) further along its ray, into the
+surface it lies on, so a face lying exactly on a cell boundary (every wall face does) falls in
+the cell behind it, as the ground truth draws it, rather than on a side decided by rounding.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from functools import lru_cache
+
+import numpy as np
+from numba import njit
+
+from sb3_mavsn.scenes.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
+from sb3_mavsn.scenes.model import Rect, Scene
+from sb3_mavsn.sim.render import camera_rotation, pixel_directions
+
+CELL_SIZE = 0.05
+"""Side of a map cell (and of a voxel, horizontally) in metres, as the paper."""
+VOXEL_HEIGHT = 0.05
+"""Vertical voxel size in metres; 64 voxels cover heights 0 .. 3.2 m (walls are at most 3 m)."""
+NUM_HEIGHT_VOXELS = 64
+MAX_DEPTH = 5.0
+"""Pixels farther than this along the optical axis are ignored (metres)."""
+SURFACE_PUSH = 0.005
+"""Points move this far along their ray (into their surface) before voxelising (metres)."""
+OCCUPIED_MIN_HEIGHT = 0.05
+"""Lower end of the obstacle band (metres above the floor)."""
+OCCUPIED_HEADROOM = 0.1
+"""The obstacle band ends this far above the camera (metres)."""
+MAP_CAP = 4
+"""Default saturation of a cell's voxel count."""
+NUM_CHANNELS = NUM_CATEGORIES + 2
+OCCUPIED = NUM_CATEGORIES
+"""Channel index of the occupied layer."""
+EXPLORED = NUM_CATEGORIES + 1
+"""Channel index of the explored layer."""
+
+
+@dataclass(frozen=True)
+class MapFrame:
+    """Where a map lies in the world: the scene bounds and the map's ``(L, W)`` cells.
+
+    :param bounds: the scene's ``(x0, z0, x1, z1)``; cell ``(0, 0)`` starts at ``(x0, z0)``
+        and points are clamped inside the bounds.
+    :param shape: cells ``(L, W)`` along ``x`` and ``z``; at least the bounds' extent.
+    """
+
+    bounds: Rect
+    shape: tuple[int, int]
+
+    def __post_init__(self) -> None:
+        x0, z0, x1, z1 = (float(v) for v in self.bounds)
+        if not (math.isfinite(x0) and math.isfinite(z0) and x0 < x1 and z0 < z1):
+            raise ValueError(f"bounds is {self.bounds!r}; expected finite (x0, z0, x1, z1) with x0 < x1 and z0 < z1")
+        need = _cells(x1 - x0), _cells(z1 - z0)
+        if len(self.shape) != 2 or any(
+            not isinstance(n, int | np.integer) or n < m for n, m in zip(self.shape, need, strict=True)
+        ):
+            raise ValueError(
+                f"shape is {self.shape!r}; expected two integers of at least {need} to cover {self.bounds}"
+            )
+        object.__setattr__(self, "bounds", (x0, z0, x1, z1))
+        object.__setattr__(self, "shape", (int(self.shape[0]), int(self.shape[1])))
+
+    @classmethod
+    def of(cls, scene: Scene | Rect, shape: tuple[int, int] | None = None) -> MapFrame:
+        """The frame of a scene (or of bounds ``(x0, z0, x1, z1)``).
+
+        :param scene: a :class:`~sb3_mavsn.scenes.model.Scene` or its bounds.
+        :param shape: a fixed ``(L, W)``; ``None`` fits the bounds exactly.
+        """
+        bounds = scene.bounds if isinstance(scene, Scene) else tuple(scene)
+        if shape is None:
+            shape = (_cells(bounds[2] - bounds[0]), _cells(bounds[3] - bounds[1]))
+        return cls(bounds, shape)  # type: ignore[arg-type]
+
+    def cell_of(self, x: float, z: float) -> tuple[int, int]:
+        """Map cell ``(i, j)`` holding the world point ``(x, z)`` (clamped into the bounds)."""
+        x0, z0, x1, z1 = self.bounds
+        i = int((min(max(x, x0), x1 - 1e-6) - x0) / CELL_SIZE)
+        j = int((min(max(z, z0), z1 - 1e-6) - z0) / CELL_SIZE)
+        return i, j
+
+    def cell_centre(self, i: int, j: int) -> tuple[float, float]:
+        """World ``(x, z)`` of the centre of cell ``(i, j)``."""
+        return self.bounds[0] + (i + 0.5) * CELL_SIZE, self.bounds[1] + (j + 0.5) * CELL_SIZE
+
+
+def _cells(length: float) -> int:
+    """Cells needed to cover ``length`` metres (a tolerance keeps 4.0 m at exactly 80)."""
+    return max(1, math.ceil(length / CELL_SIZE - 1e-6))
+
+
+@lru_cache(maxsize=16)
+def _focal(width: int, height: int) -> float:
+    return pixel_directions(width, height)[1]
+
+
+@dataclass(frozen=True)
+class CameraPose:
+    """A camera pose as the kernels take it: rotation, position and pinhole intrinsics."""
+
+    rotation: np.ndarray
+    position: tuple[float, float, float]
+    focal: float
+
+
+def camera_pose(
+    x: float, z: float, yaw: float, horizon: float, camera_height: float, width: int, height: int
+) -> CameraPose:
+    """Camera pose of an agent at floor position ``(x, z)`` rendering ``width`` x ``height`` views.
+
+    :raises ValueError: when a coordinate or angle is not a finite number.
+    """
+    values = {"x": x, "z": z, "yaw": yaw, "horizon": horizon, "camera_height": camera_height}
+    for name, value in values.items():
+        if (
+            isinstance(value, bool)
+            or not isinstance(value, int | float | np.integer | np.floating)
+            or not math.isfinite(value)
+        ):
+            raise ValueError(f"{name} is {value!r}; expected a finite number")
+    return CameraPose(
+        camera_rotation(float(yaw), float(horizon)), (float(x), float(camera_height), float(z)), _focal(width, height)
+    )
+
+
+def check_frame(semantic: np.ndarray, depth: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Validate a segmentation and depth pair; returns them as int16 and float32 (no copy when already so).
+
+    :param semantic: ``(H, W)`` integer label ids in ``0 .. NUM_LABELS - 1``.
+    :param depth: ``(H, W)`` floating-point depth in metres.
+    :raises ValueError: naming the array whose type, shape or values are wrong.
+    """
+    if not isinstance(semantic, np.ndarray) or semantic.ndim != 2 or not np.issubdtype(semantic.dtype, np.integer):
+        what = (
+            f"{semantic.dtype} array of shape {semantic.shape}"
+            if isinstance(semantic, np.ndarray)
+            else type(semantic).__name__
+        )
+        raise ValueError(f"semantic is a {what}; expected a 2-D integer (H, W) array of label ids")
+    if not isinstance(depth, np.ndarray) or depth.ndim != 2 or not np.issubdtype(depth.dtype, np.floating):
+        what = f"{depth.dtype} array of shape {depth.shape}" if isinstance(depth, np.ndarray) else type(depth).__name__
+        raise ValueError(f"depth is a {what}; expected a 2-D floating-point (H, W) array in metres")
+    if semantic.shape != depth.shape:
+        raise ValueError(
+            f"semantic has shape {semantic.shape} but depth has shape {depth.shape}; expected the same (H, W)"
+        )
+    if semantic.size and (int(semantic.min()) < 0 or int(semantic.max()) >= NUM_LABELS):
+        raise ValueError(
+            f"semantic holds labels {int(semantic.min())}..{int(semantic.max())}; expected 0..{NUM_LABELS - 1}"
+        )
+    return np.ascontiguousarray(semantic, dtype=np.int16), np.ascontiguousarray(depth, dtype=np.float32)
+
+
+@njit(cache=True, inline="always")
+def _point(
+    rot: np.ndarray, cx: float, cy: float, cz: float, focal: float, i: int, j: int, H: int, W: int, t: float
+) -> tuple[float, float, float]:
+    """World point at ray parameter ``t`` of pixel ``(i, j)`` (the renderer's pinhole model)."""
+    u = (j + 0.5 - 0.5 * W) / focal
+    v = -(i + 0.5 - 0.5 * H) / focal
+    px = cx + t * (rot[0, 0] * u + rot[0, 1] * v + rot[0, 2])
+    py = cy + t * (rot[1, 0] * u + rot[1, 1] * v + rot[1, 2])
+    pz = cz + t * (rot[2, 0] * u + rot[2, 1] * v + rot[2, 2])
+    return px, py, pz
+
+
+@njit(cache=True, inline="always")
+def _column(px: float, pz: float, bounds: np.ndarray) -> tuple[int, int]:
+    """Cell of a point clamped into ``bounds`` ``(x0, z0, x1, z1)``."""
+    x = min(max(px, bounds[0]), bounds[2] - 1e-6)
+    z = min(max(pz, bounds[1]), bounds[3] - 1e-6)
+    return int((x - bounds[0]) / CELL_SIZE), int((z - bounds[1]) / CELL_SIZE)
+
+
+@njit(cache=True)
+def _insert(keys: np.ndarray, bits: np.ndarray, touched: np.ndarray, n_touched: int, key: int, h: int) -> int:
+    """Set voxel bit ``h`` of ``key`` in the open-addressing table; returns the new touched count."""
+    mask = keys.shape[0] - 1
+    slot = (key * 2654435761) & mask
+    while keys[slot] != -1 and keys[slot] != key:
+        slot = (slot + 1) & mask
+    if keys[slot] == -1:
+        keys[slot] = key
+        bits[slot] = np.uint64(0)
+        touched[n_touched] = slot
+        n_touched += 1
+    bits[slot] |= np.uint64(1) << np.uint64(h)
+    return n_touched
+
+
+@njit(cache=True)
+def _update_kernel(
+    semantic: np.ndarray,
+    depth: np.ndarray,
+    rot: np.ndarray,
+    cx: float,
+    cy: float,
+    cz: float,
+    focal: float,
+    bounds: np.ndarray,
+    band_lo: float,
+    band_hi: float,
+    cap: int,
+    keys: np.ndarray,
+    bits: np.ndarray,
+    touched: np.ndarray,
+    data: np.ndarray,
+) -> None:
+    """Project one frame and max-merge its per-column voxel counts into ``data`` ``(K + 2, L, W)``.
+
+    A (column, channel) pair's voxels of this frame collect as bits of one uint64 in a hash
+    table keyed by ``column * (K + 1) + channel``; its count is the number of set bits.
+    """
+    H, W = semantic.shape
+    K = data.shape[0] - 2
+    Wm = data.shape[2]
+    n_touched = 0
+    for i in range(H):
+        for j in range(W):
+            label = semantic[i, j]
+            t = depth[i, j]
+            if label == CEILING_LABEL or not (t > 0.0 and t <= MAX_DEPTH):
+                continue
+            px, py, pz = _point(rot, cx, cy, cz, focal, i, j, H, W, t + SURFACE_PUSH)
+            ci, cj = _column(px, pz, bounds)
+            data[K + 1, ci, cj] = 1
+            h = min(max(int(py / VOXEL_HEIGHT), 0), NUM_HEIGHT_VOXELS - 1)
+            col = ci * Wm + cj
+            if label >= NUM_STRUCTURE_LABELS:
+                n_touched = _insert(keys, bits, touched, n_touched, col * (K + 1) + label - NUM_STRUCTURE_LABELS, h)
+            if label != AGENT_LABEL and band_lo <= py <= band_hi:
+                n_touched = _insert(keys, bits, touched, n_touched, col * (K + 1) + K, h)
+    for n in range(n_touched):
+        slot = touched[n]
+        key = keys[slot]
+        x = bits[slot]
+        count = 0
+        while x != np.uint64(0) and count < cap:
+            x &= x - np.uint64(1)
+            count += 1
+        ch = key % (K + 1)
+        col = key // (K + 1)
+        ci, cj = col // Wm, col % Wm
+        if data[ch, ci, cj] < count:
+            data[ch, ci, cj] = count
+        keys[slot] = -1
+
+
+@njit(cache=True)
+def project_layers(
+    semantic: np.ndarray,
+    depth: np.ndarray,
+    rot: np.ndarray,
+    cx: float,
+    cy: float,
+    cz: float,
+    focal: float,
+    bounds: np.ndarray,
+    layer_of_label: np.ndarray,
+    out: np.ndarray,
+    pixels: np.ndarray,
+) -> None:
+    """Mark ``out[layer_of_label[label], i, j] = 1`` for each projected pixel whose label has a layer (>= 0).
+
+    Uses the same back-projection, range and clamping as :class:`SemanticMap`;
+    ``pixels[label]`` counts the projected pixels of each label.
+    """
+    H, W = semantic.shape
+    for i in range(H):
+        for j in range(W):
+            label = semantic[i, j]
+            layer = layer_of_label[label]
+            t = depth[i, j]
+            if layer < 0 or not (t > 0.0 and t <= MAX_DEPTH):
+                continue
+            px, _, pz = _point(rot, cx, cy, cz, focal, i, j, H, W, t + SURFACE_PUSH)
+            ci, cj = _column(px, pz, bounds)
+            out[layer, ci, cj] = 1
+            pixels[label] += 1
+
+
+def _next_power_of_two(n: int) -> int:
+    return 1 << max(0, n - 1).bit_length()
+
+
+class SemanticMap:
+    """One agent's top-down semantic map, ``(K + 2, L, W)`` uint8 (see the module docstring).
+
+    :param frame: the map's :class:`MapFrame` (``MapFrame.of(scene)``).
+    :param cap: saturation of the voxel counts, 1 .. 254 (1 makes a binary map).
+    """
+
+    def __init__(self, frame: MapFrame, cap: int = MAP_CAP) -> None:
+        if not isinstance(frame, MapFrame):
+            raise ValueError(f"frame is {type(frame).__name__}; expected a MapFrame")
+        if isinstance(cap, bool) or not isinstance(cap, int | np.integer) or not 1 <= cap <= 254:
+            raise ValueError(f"cap is {cap!r}; expected an integer in 1..254")
+        self.frame = frame
+        self.cap = int(cap)
+        self._data = np.zeros((NUM_CHANNELS, *frame.shape), dtype=np.uint8)
+        self._bounds = np.array(frame.bounds, dtype=np.float64)
+        self._keys = np.empty(0, dtype=np.int64)
+        self._bits = np.empty(0, dtype=np.uint64)
+        self._touched = np.empty(0, dtype=np.int64)
+
+    @property
+    def shape(self) -> tuple[int, int, int]:
+        """``(K + 2, L, W)``."""
+        return self._data.shape  # type: ignore[return-value]
+
+    @property
+    def data(self) -> np.ndarray:
+        """A fresh copy of the map, uint8 ``(K + 2, L, W)``."""
+        return self._data.copy()
+
+    def marked(self, channels: Sequence[int]) -> np.ndarray:
+        """Boolean ``(L, W)``: where any of ``channels`` is above 0 (a fresh array).
+
+        :param channels: channel indices, e.g. category indices or :data:`OCCUPIED`.
+        :raises ValueError: for a channel outside ``0 .. K + 1``.
+        """
+        index = np.asarray(channels, dtype=np.int64).reshape(-1)
+        if index.size and (index.min() < 0 or index.max() >= NUM_CHANNELS):
+            raise ValueError(f"channels {list(channels)!r}; expected indices in 0..{NUM_CHANNELS - 1}")
+        return (self._data[index] > 0).any(axis=0)
+
+    def _scratch(self, pixels: int) -> None:
+        """Size the per-frame hash table for up to two keys per pixel at load <= 1/2."""
+        if self._touched.shape[0] < 2 * pixels:
+            size = _next_power_of_two(4 * pixels)
+            self._keys = np.full(size, -1, dtype=np.int64)
+            self._bits = np.zeros(size, dtype=np.uint64)
+            self._touched = np.empty(2 * pixels, dtype=np.int64)
+
+    def update(
+        self,
+        semantic: np.ndarray,
+        depth: np.ndarray,
+        x: float,
+        z: float,
+        yaw: float,
+        horizon: float,
+        camera_height: float,
+    ) -> None:
+        """Project one egocentric frame into the map (max-merge, see the module docstring).
+
+        :param semantic: ``(H, W)`` integer label ids (:mod:`sb3_mavsn.scenes.labels`).
+        :param depth: ``(H, W)`` z-buffer depth in metres, as the renderer's.
+        :param x: the camera's world ``x`` (the agent's floor position).
+        :param z: the camera's world ``z``.
+        :param yaw: degrees, 0 faces ``+z`` and 90 faces ``+x``.
+        :param horizon: degrees, positive looks down.
+        :param camera_height: camera height above the floor in metres.
+        :raises ValueError: for arrays of the wrong type or shape, labels out of range or a
+            non-finite pose.
+        """
+        semantic, depth = check_frame(semantic, depth)
+        H, W = semantic.shape
+        pose = camera_pose(x, z, yaw, horizon, camera_height, W, H)
+        self._scratch(H * W)
+        cx, cy, cz = pose.position
+        _update_kernel(
+            semantic, depth, pose.rotation, cx, cy, cz, pose.focal, self._bounds,
+            OCCUPIED_MIN_HEIGHT, cy + OCCUPIED_HEADROOM, self.cap,
+            self._keys, self._bits, self._touched, self._data,
+        )  # fmt: skip
+
+    def merge(self, other: SemanticMap | np.ndarray) -> None:
+        """Merge another agent's map into this one by element-wise max.
+
+        :param other: a :class:`SemanticMap` of the same frame, or a uint8 ``(K + 2, L, W)``
+            array with values ``0 .. cap`` (e.g. a decoded message).
+        :raises ValueError: for another frame, shape or dtype, or values above ``cap``.
+        """
+        if isinstance(other, SemanticMap):
+            if other.frame != self.frame:
+                raise ValueError(f"other map has frame {other.frame}; expected {self.frame}")
+            array = other._data
+        else:
+            array = other
+        if not isinstance(array, np.ndarray) or array.dtype != np.uint8 or array.shape != self._data.shape:
+            what = (
+                f"{array.dtype} array of shape {array.shape}" if isinstance(array, np.ndarray) else type(array).__name__
+            )
+            raise ValueError(f"other is a {what}; expected a uint8 array of shape {self._data.shape}")
+        if array.size and int(array.max()) > self.cap:
+            raise ValueError(f"other holds values up to {int(array.max())}; expected at most cap = {self.cap}")
+        np.maximum(self._data, array, out=self._data)
