@@ -12,6 +12,7 @@ the reachable point nearest to it.
 from __future__ import annotations
 
 from collections.abc import Iterable
+from functools import lru_cache
 
 import numpy as np
 from numba import njit
@@ -26,7 +27,8 @@ _STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
 _YAW_OF_STEP = {step: yaw for yaw, step in YAW_STEP.items()}
 
 
-def _inflation_offsets(radius: float) -> list[tuple[int, int]]:
+@lru_cache(maxsize=8)
+def _inflation_offsets(radius: float) -> tuple[tuple[int, int], ...]:
     """Cell offsets (from the cell just below-left of a grid point) within ``radius`` of the point.
 
     A grid point sits on the corner shared by four cells, half a cell from each of their
@@ -40,7 +42,7 @@ def _inflation_offsets(radius: float) -> list[tuple[int, int]]:
             gap_z = max(0.0, abs(dj) - 0.5) * MAP_CELL
             if gap_x * gap_x + gap_z * gap_z < radius * radius:
                 out.append((di, dj))
-    return out
+    return tuple(out)
 
 
 def blocked_points(occupied: np.ndarray, grid: tuple[int, int], radius: float = AGENT_RADIUS) -> np.ndarray:

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import cv2
 import numpy as np
+from numba import njit
 
 from sb3_mavsn.scenes.model import Rect, Scene
 
@@ -74,3 +75,39 @@ def num_components(mask: np.ndarray) -> int:
 def reachable_mask(scene: Scene) -> np.ndarray:
     """Free grid points of ``scene`` (in a valid scene they form one connected component)."""
     return free_mask(scene.bounds, obstacle_rects(scene))
+
+
+@njit(cache=True)
+def _multi_source_bfs(free: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    nx, nz = free.shape
+    dist = np.full((nx, nz), -1, dtype=np.int64)
+    queue = np.empty(nx * nz, dtype=np.int64)
+    tail = 0
+    for x in range(nx):
+        for z in range(nz):
+            if sources[x, z] and free[x, z]:
+                dist[x, z] = 0
+                queue[tail] = x * nz + z
+                tail += 1
+    head = 0
+    while head < tail:
+        cur = queue[head]
+        head += 1
+        x, z = cur // nz, cur % nz
+        for dx, dz in ((1, 0), (-1, 0), (0, 1), (0, -1)):
+            ax, az = x + dx, z + dz
+            if 0 <= ax < nx and 0 <= az < nz and free[ax, az] and dist[ax, az] < 0:
+                dist[ax, az] = dist[x, z] + 1
+                queue[tail] = ax * nz + az
+                tail += 1
+    return dist
+
+
+def geodesic_steps(free: np.ndarray, sources: np.ndarray) -> np.ndarray:
+    """MoveAhead steps from every free grid point to the nearest free source point (-1: unreachable).
+
+    :raises ValueError: if the two masks differ in shape.
+    """
+    if free.shape != sources.shape:
+        raise ValueError(f"free {free.shape} and sources {sources.shape} masks differ in shape")
+    return _multi_source_bfs(free.astype(np.bool_), sources.astype(np.bool_))

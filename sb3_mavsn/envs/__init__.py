@@ -1,0 +1,1 @@
+"""Gymnasium and PettingZoo environments (no SB3 import here)."""

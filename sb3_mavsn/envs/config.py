@@ -1,0 +1,129 @@
+"""The options of a MAVSN environment, validated once, shared by every env class.
+
+Every method of the paper is one setting of these options, so baselines and ablations need
+no new environment:
+
+==========================  ==================================================================
+method                      options
+==========================  ==================================================================
+Ours                        ``action_mode="subgoal", observation="map", sharing="comm"``
+Central / Central w/o SP.   ``sharing="central"`` (``prior=False``)
+Ours w/o SP.                ``prior=False``
+Ours w/o HieDec.            ``action_mode="primitive"``
+RGB+RL (Random)             ``observation="rgb", sharing="none", action_mode="primitive"``
+==========================  ==================================================================
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+
+from sb3_mavsn.scenes.families import family_spec
+from sb3_mavsn.scenes.tasks import OBJECT_SETS, TASK_SET_SIZES
+
+ACTION_MODES = ("subgoal", "primitive")
+OBSERVATIONS = ("map", "rgb")
+SHARING = ("comm", "central", "none")
+SEGMENTATIONS = ("oracle", "learned")
+CODECS = ("autoencoder", "raw")
+MAP_EXTENT = {"rooms": 8.0, "apartments": 12.0}
+"""Side of the square every map of a family covers (metres): the largest scene fits."""
+SUBGOAL_CELL = 0.5
+"""Side of a sub-goal cell and of a policy-map cell (metres): ``G = extent / 0.5``."""
+
+
+@dataclass(frozen=True)
+class EnvConfig:
+    """All options of a MAVSN environment (see the module docstring and the README).
+
+    :param family: ``"rooms"`` or ``"apartments"``.
+    :param split: task split, ``"train"`` or ``"test"``.
+    :param objects: ``"known"`` or ``"unknown"`` target set (test split only for unknown).
+    :param num_agents: N, 1 .. 5.
+    :param action_mode: ``"subgoal"`` (``Discrete(G * G)`` cells, BFS low level, up to
+        ``macro_steps`` primitive steps per env step) or ``"primitive"`` (the 7 actions).
+    :param observation: ``"map"`` (semantic + key-object maps, pose, last action, remaining
+        targets) or ``"rgb"`` (egocentric RGB, last action and remaining targets).
+    :param sharing: ``"comm"`` (encoded maps to agents in the sender's communication area),
+        ``"central"`` (every agent sees the merged map of all) or ``"none"``.
+    :param prior: use the scene-prior graph for the key-object map and the reward.
+    :param segmentation: ``"oracle"`` (renderer labels) or ``"learned"`` (shipped network).
+    :param codec: message codec of ``sharing="comm"``: the shipped ``"autoencoder"`` or the
+        lossless ``"raw"`` map.
+    :param resolution: egocentric image side in pixels.
+    :param max_steps: primitive-step budget of an episode (the episode is truncated then).
+    :param macro_steps: d, the most primitive steps per sub-goal.
+    :param alpha: weight of the target-distance term of the paper's reward.
+    :param beta: weight of the key-object-distance term.
+    :param found_reward: extra reward to an agent for each target its Found finds (default 0).
+    :param success_reward: extra reward to every agent when the task succeeds (default 0).
+    :param step_penalty: reward subtracted per primitive step taken (default 0).
+    :param horizon: camera horizon the low-level planner keeps (degrees).
+    """
+
+    family: str = "rooms"
+    split: str = "train"
+    objects: str = "known"
+    num_agents: int = 1
+    action_mode: str = "subgoal"
+    observation: str = "map"
+    sharing: str = "comm"
+    prior: bool = True
+    segmentation: str = "oracle"
+    codec: str = "autoencoder"
+    resolution: int = 128
+    max_steps: int = 500
+    macro_steps: int = 10
+    alpha: float = 0.7
+    beta: float = 0.3
+    found_reward: float = 0.0
+    success_reward: float = 0.0
+    step_penalty: float = 0.0
+    horizon: int = 30
+
+    def __post_init__(self) -> None:
+        family_spec(self.family)
+        if self.objects not in OBJECT_SETS or (self.family, self.split, self.objects) not in TASK_SET_SIZES:
+            raise ValueError(
+                f"no task set for split {self.split!r} and objects {self.objects!r}; "
+                f"expected split 'train' or 'test' and objects {OBJECT_SETS} ('unknown' only for 'test')"
+            )
+        for name, allowed in (
+            ("action_mode", ACTION_MODES),
+            ("observation", OBSERVATIONS),
+            ("sharing", SHARING),
+            ("segmentation", SEGMENTATIONS),
+            ("codec", CODECS),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} is {getattr(self, name)!r}; expected one of {allowed}")
+        for name, low, high in (
+            ("num_agents", 1, 5),
+            ("resolution", 16, 512),
+            ("max_steps", 1, 100_000),
+            ("macro_steps", 1, 100),
+        ):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+                raise ValueError(f"{name} is {value!r}; expected an integer in {low}..{high}")
+        if self.horizon not in (-30, 0, 30, 60):
+            raise ValueError(f"horizon is {self.horizon!r}; expected one of (-30, 0, 30, 60)")
+        if not isinstance(self.prior, bool):
+            raise ValueError(f"prior is {self.prior!r}; expected True or False")
+
+    @property
+    def grid(self) -> int:
+        """G: sub-goal cells (and policy-map cells) per side."""
+        return round(MAP_EXTENT[self.family] / SUBGOAL_CELL)
+
+    @classmethod
+    def from_kwargs(cls, **kwargs: object) -> EnvConfig:
+        """Build from keyword options, naming any unknown option.
+
+        :raises ValueError: for an unknown option or a bad value.
+        """
+        known = {f.name for f in fields(cls)}
+        unknown = sorted(set(kwargs) - known)
+        if unknown:
+            raise ValueError(f"unknown option(s) {unknown}; expected some of {sorted(known)}")
+        return cls(**kwargs)  # type: ignore[arg-type]

@@ -1,0 +1,84 @@
+"""The paper's sub-goal reward R_u = alpha * d(dis_to) + beta * d(dis_ko), on the true map.
+
+``dis_to(p)`` is the geodesic distance (metres, on the free navigation grid of the real
+scene) from grid point ``p`` to the nearest point from which a not-yet-found target counts
+as near (closer than the Found distance to one of its instances); ``dis_ko`` is the same for
+the other key objects (the targets' neighbours in the scene prior). A sub-goal off the free
+floor is snapped to the nearest free point first. When nothing of a kind is left (all
+targets found, or no related category in the scene) that term is 0.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable
+
+import numpy as np
+
+from sb3_mavsn.scenes.model import Scene
+from sb3_mavsn.sim.navgrid import GRID_SIZE, geodesic_steps, grid_to_world
+from sb3_mavsn.sim.simulator import FOUND_DISTANCE
+
+
+class DistanceFields:
+    """Geodesic distance fields to a task's unfound targets and to its other key objects.
+
+    :param scene: the real scene.
+    :param free: its free navigation grid (``Simulator.free``).
+    :param targets: the task's target categories.
+    :param related: the other key categories (empty without the prior).
+    """
+
+    def __init__(self, scene: Scene, free: np.ndarray, targets: Iterable[str], related: Iterable[str]) -> None:
+        self.free = free
+        nx, nz = free.shape
+        px, pz = grid_to_world(scene.bounds, np.arange(nx)[:, None], np.arange(nz)[None, :])
+        self._near: dict[str, np.ndarray] = {}
+        for name in {*targets, *related}:
+            near = np.zeros(free.shape, dtype=bool)
+            for obj in scene.objects:
+                if obj.category == name:
+                    x0, z0, x1, z1 = obj.footprint
+                    dx = np.maximum(np.maximum(x0 - px, 0.0), px - x1)
+                    dz = np.maximum(np.maximum(z0 - pz, 0.0), pz - z1)
+                    near |= dx * dx + dz * dz < FOUND_DISTANCE**2
+            self._near[name] = near & free
+        self._targets = tuple(targets)
+        self._related = tuple(r for r in related if r not in self._targets)
+        free_x, free_z = np.nonzero(free)
+        self._free_points = np.stack([free_x, free_z], axis=1)
+        self.ko_field = self._field(self._related)
+        self.to_field = self._field(self._targets)
+
+    def _field(self, names: Iterable[str]) -> np.ndarray | None:
+        sources = np.zeros(self.free.shape, dtype=bool)
+        for name in names:
+            sources |= self._near[name]
+        if not sources.any():
+            return None
+        steps = geodesic_steps(self.free, sources)
+        metres = steps.astype(np.float64) * GRID_SIZE
+        metres[steps < 0] = np.nan
+        return metres
+
+    def update_found(self, found: Iterable[str]) -> None:
+        """Recompute the target field without the targets found so far."""
+        done = set(found)
+        self.to_field = self._field([t for t in self._targets if t not in done])
+
+    def snap(self, gx: int, gz: int) -> tuple[int, int]:
+        """The free grid point nearest (Euclidean) to ``(gx, gz)``."""
+        d2 = (self._free_points[:, 0] - gx) ** 2 + (self._free_points[:, 1] - gz) ** 2
+        k = int(np.argmin(d2))
+        return int(self._free_points[k, 0]), int(self._free_points[k, 1])
+
+    @staticmethod
+    def _value(field: np.ndarray | None, point: tuple[int, int]) -> float:
+        if field is None:
+            return 0.0
+        value = field[point]
+        return float(np.nanmax(field)) if np.isnan(value) else float(value)
+
+    def distances(self, gx: int, gz: int) -> tuple[float, float]:
+        """``(dis_to, dis_ko)`` in metres of the (snapped) grid point."""
+        point = self.snap(gx, gz)
+        return self._value(self.to_field, point), self._value(self.ko_field, point)
