@@ -106,6 +106,11 @@ class MAVSNParallelEnv(ParallelEnv):
         self._know: list[AgentKnowledge] = []
         self.task: Task | None = None
 
+    @property
+    def num_tasks(self) -> int:
+        """Number of tasks in the environment's task set."""
+        return len(self._tasks)
+
     # ------------------------------------------------------------------ spaces
     def _make_observation_space(self) -> spaces.Dict:
         cfg = self.config

@@ -1,0 +1,89 @@
+"""Parameter sharing through SuperSuit: a PettingZoo env as one SB3 ``VecEnv`` (one slot per agent).
+
+SuperSuit's SB3 path (``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1``) has
+gaps that DESIGN.md lists, all mended here in one place:
+
+- ``seed()`` is missing (``PPO(seed=...)`` crashes): :class:`SeededSB3VecEnv` stores the
+  seed and passes it to the next ``reset()``;
+- it never sets ``TimeLimit.truncated``, so SB3 would treat a truncated episode as
+  terminated and skip the value bootstrap: set from the truncation flags;
+- ``get_attr``/``set_attr``/``env_method`` are missing (EvalCallback needs them): answered
+  from the underlying PettingZoo envs;
+- SB3 adds no Monitor to a VecEnv: the result is wrapped in ``VecMonitor``.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import supersuit
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
+
+import sb3_mavsn
+
+
+class SeededSB3VecEnv(SB3VecEnvWrapper):
+    """SuperSuit's SB3 wrapper with ``seed``, the truncation flag and attribute access."""
+
+    def __init__(self, venv: Any) -> None:
+        super().__init__(venv)
+        self._seed: int | None = None
+        self._truncations = np.zeros(self.num_envs, dtype=bool)
+        # Slot i belongs to PettingZoo env i // agents_per_env.
+        self._par_envs = [markov.par_env for markov in venv.vec_envs]
+        self._agents_per_env = self.num_envs // len(self._par_envs)
+
+    def seed(self, seed: int | None = None) -> list[int | None]:
+        """Remember ``seed`` for the next ``reset()`` (SB3 calls this from ``set_random_seed``)."""
+        self._seed = seed
+        return [None if seed is None else seed + i for i in range(self.num_envs)]
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> Any:
+        seed = self._seed if seed is None else seed
+        self._seed = None
+        observations, self.reset_infos = self.venv.reset(seed=seed, options=options)
+        return observations
+
+    def step_wait(self) -> tuple[Any, np.ndarray, np.ndarray, list[dict]]:
+        observations, rewards, terminations, truncations, infos = self.venv.step_wait()
+        dones = np.logical_or(terminations, truncations)
+        for i, info in enumerate(infos):
+            if dones[i]:
+                info["TimeLimit.truncated"] = bool(truncations[i] and not terminations[i])
+        return observations, rewards, dones, list(infos)
+
+    def _slot_envs(self, indices: Any) -> list[Any]:
+        slots = range(self.num_envs) if indices is None else ([indices] if isinstance(indices, int) else indices)
+        return [self._par_envs[i // self._agents_per_env] for i in slots]
+
+    def get_attr(self, attr_name: str, indices: Any = None) -> list[Any]:
+        return [getattr(env, attr_name) for env in self._slot_envs(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: Any = None) -> None:
+        for env in self._slot_envs(indices):
+            setattr(env, attr_name, value)
+
+    def env_method(self, method_name: str, *args: Any, indices: Any = None, **kwargs: Any) -> list[Any]:
+        return [getattr(env, method_name)(*args, **kwargs) for env in self._slot_envs(indices)]
+
+
+def make_vec_env(env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | None = None, **options: Any) -> VecEnv:
+    """``n_envs`` copies of ``env_id`` with ``num_agents`` agents each as one monitored SB3 ``VecEnv``.
+
+    The VecEnv has ``num_agents * n_envs`` slots that share one policy. Copies run in this
+    process (deterministic; SuperSuit's multiprocessing is left out).
+
+    :param seed: seeds the first reset (copy ``i`` gets ``seed + i``); ``PPO(seed=...)`` works too.
+    :raises ValueError: for an unknown id or option, a bad value, or ``n_envs < 1``.
+    """
+    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+        raise ValueError(f"n_envs is {n_envs!r}; expected a positive integer")
+    par_env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
+    markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)
+    concat = supersuit.concat_vec_envs_v1(markov, n_envs, num_cpus=0, base_class="gymnasium")
+    vec = SeededSB3VecEnv(concat)
+    if seed is not None:
+        vec.seed(seed)
+    return VecMonitor(vec)
