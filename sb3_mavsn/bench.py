@@ -4,6 +4,7 @@ Benchmarks run on one core (the process pins itself to a single CPU where the OS
 after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
 
 - ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
+- ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents, oracle and learned segmentation.
 """
 
 from __future__ import annotations
@@ -23,7 +24,13 @@ def _sim() -> dict:
     return sim_benchmark()
 
 
-BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim}
+def _env() -> dict:
+    from sb3_mavsn.envs.benchmark import env_benchmark
+
+    return env_benchmark()
+
+
+BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "env": _env}
 
 
 def pin_to_one_core() -> None:

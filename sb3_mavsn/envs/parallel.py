@@ -107,6 +107,11 @@ class MAVSNParallelEnv(ParallelEnv):
         self.task: Task | None = None
 
     @property
+    def tasks(self) -> tuple[Task, ...]:
+        """The environment's task set (``reset(options={"task_index": i})`` picks ``tasks[i]``)."""
+        return self._tasks
+
+    @property
     def num_tasks(self) -> int:
         """Number of tasks in the environment's task set."""
         return len(self._tasks)

@@ -1,0 +1,115 @@
+"""Reference high-level controllers, usable on every registered id (no learning).
+
+- :class:`RandomController`: a uniformly random action (a random sub-goal in ``subgoal``
+  mode, a random primitive action in ``primitive`` mode: the paper's Random baseline).
+- :class:`FrontierController`: classical frontier exploration on the agent's own map
+  observation. Once a remaining target is on the map (key-object layer 0) it heads for the
+  nearest such cell; otherwise for the nearest frontier cell (explored, not occupied, next
+  to an unexplored cell). A sub-goal the agent made no progress towards is not chosen again.
+  Needs ``observation="map"`` and ``action_mode="subgoal"``.
+
+A controller maps one agent's observation to an action; ``reset`` starts a new episode.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Protocol
+
+import numpy as np
+
+from sb3_mavsn.envs.config import EnvConfig
+from sb3_mavsn.mapping.semantic_map import EXPLORED, OCCUPIED
+
+TARGET_CHANNEL = EXPLORED + 1
+"""Channel of the map observation holding the targets' key-object layer."""
+
+
+class Controller(Protocol):
+    """Chooses an action per agent from its observation."""
+
+    def reset(self, seed: int | None = None) -> None: ...
+
+    def act(self, agent: int, observation: dict[str, np.ndarray]) -> int: ...
+
+
+class RandomController:
+    """Uniformly random actions from the env's action space."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        self.n = config.grid**2 if config.action_mode == "subgoal" else 7
+        self.rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
+        return int(self.rng.integers(self.n))
+
+
+class FrontierController:
+    """Nearest-frontier exploration that turns to targets once they are on the map."""
+
+    def __init__(self, config: EnvConfig) -> None:
+        if config.observation != "map" or config.action_mode != "subgoal":
+            raise ValueError(
+                f"the frontier controller needs observation='map' and action_mode='subgoal', "
+                f"got observation={config.observation!r}, action_mode={config.action_mode!r}"
+            )
+        self.grid = config.grid
+        self.rng = np.random.default_rng()
+        self._last: dict[int, tuple[int, tuple[int, int]]] = {}
+        self._given_up: dict[int, set[int]] = {}
+
+    def reset(self, seed: int | None = None) -> None:
+        self.rng = np.random.default_rng(seed)
+        self._last, self._given_up = {}, {}
+
+    def _agent_cell(self, pose: np.ndarray) -> tuple[int, int]:
+        g = self.grid
+        return (min(int((pose[0] + 1) / 2 * g), g - 1), min(int((pose[1] + 1) / 2 * g), g - 1))
+
+    def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
+        maps = observation["map"]
+        here = self._agent_cell(observation["pose"])
+        given_up = self._given_up.setdefault(agent, set())
+        if agent in self._last:
+            goal, cell = self._last[agent]
+            if cell == here:
+                given_up.add(goal)
+        explored = maps[EXPLORED] > 0
+        free = explored & (maps[OCCUPIED] == 0)
+        unexplored = np.pad(~explored, 1, constant_values=True)
+        beside_unknown = unexplored[:-2, 1:-1] | unexplored[2:, 1:-1] | unexplored[1:-1, :-2] | unexplored[1:-1, 2:]
+        for candidates in (maps[TARGET_CHANNEL] > 0, free & beside_unknown):
+            goal = self._nearest(candidates, here, given_up)
+            if goal is not None:
+                break
+        else:
+            goal = int(self.rng.integers(self.grid**2))
+        self._last[agent] = (goal, here)
+        return goal
+
+    def _nearest(self, candidates: np.ndarray, here: tuple[int, int], given_up: set[int]) -> int | None:
+        cells = np.argwhere(candidates)
+        if not len(cells):
+            return None
+        flat = cells[:, 0] * self.grid + cells[:, 1]
+        keep = ~np.isin(flat, list(given_up))
+        cells, flat = cells[keep], flat[keep]
+        if not len(cells):
+            return None
+        d2 = (cells[:, 0] - here[0]) ** 2 + (cells[:, 1] - here[1]) ** 2
+        return int(flat[np.lexsort((flat, d2))[0]])
+
+
+CONTROLLERS: dict[str, Any] = {"random": RandomController, "frontier": FrontierController}
+
+
+def make_controller(name: str, config: EnvConfig) -> Controller:
+    """A reference controller by name.
+
+    :raises ValueError: for an unknown name, or a controller that does not fit the options.
+    """
+    if name not in CONTROLLERS:
+        raise ValueError(f"unknown controller {name!r}; expected one of {sorted(CONTROLLERS)}")
+    return CONTROLLERS[name](config)

@@ -1,0 +1,210 @@
+"""``python -m sb3_mavsn.evaluate``: SR / SPL / EI on test tasks, in the paper's Table I layout.
+
+Example::
+
+    python -m sb3_mavsn.evaluate --controller frontier --env MAVSN-v0 --agents 1 2 3 --episodes 50
+
+Episodes run on evenly spaced tasks of the id's test set (the same tasks for every N), with
+N agents starting at the task's first N start poses. EI compares each N-agent episode with
+the single-agent episode of the same task (run as well when N = 1 is not requested). ``L_i``
+is the optimal team schedule (:mod:`sb3_mavsn.sim.optimal`), ``D_i`` the primitive step of
+the last agent's Done. The table goes to stdout; ``results.csv`` (one row per episode) and
+``results.json`` (summary and rows) are written atomically to ``--out``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+import sys
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass
+
+import numpy as np
+from tqdm import tqdm
+
+import sb3_mavsn
+from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.controllers import CONTROLLERS, Controller, make_controller
+from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
+from sb3_mavsn.scenes.families import load_scene
+from sb3_mavsn.sim.optimal import optimal_steps
+
+
+@dataclass(frozen=True)
+class EpisodeRecord:
+    """The outcome of one evaluation episode."""
+
+    objects: str
+    num_agents: int
+    task_index: int
+    scene: int
+    num_targets: int
+    success: bool
+    steps: int
+    optimal: int
+
+
+def task_indices(num_tasks: int, episodes: int) -> list[int]:
+    """``episodes`` task indices spread evenly over a task set (all when it is smaller)."""
+    if episodes < 1:
+        raise ValueError(f"episodes is {episodes!r}; expected at least 1")
+    return sorted({int(i) for i in np.linspace(0, num_tasks - 1, min(episodes, num_tasks)).round()})
+
+
+def run_episode(env: object, controller: Controller, task_index: int, seed: int) -> tuple[bool, int]:
+    """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps)."""
+    controller.reset(seed)
+    observations, infos = env.reset(seed=seed, options={"task_index": task_index})  # type: ignore[attr-defined]
+    names = list(env.possible_agents)  # type: ignore[attr-defined]
+    while env.agents:  # type: ignore[attr-defined]
+        actions = {name: controller.act(a, observations[name]) for a, name in enumerate(names)}
+        observations, _, _, _, infos = env.step(actions)  # type: ignore[attr-defined]
+    info = infos[names[0]]
+    return bool(info["success"]), int(info["episode_steps"])
+
+
+def evaluate(
+    env_id: str,
+    controller_factory: Callable[[object], Controller],
+    agents: Sequence[int],
+    objects: Sequence[str] = ("known",),
+    episodes: int = 50,
+    seed: int = 0,
+    progress: bool = True,
+    **options: object,
+) -> list[EpisodeRecord]:
+    """Run every (objects, N) cell on the same tasks; N = 1 always runs (EI needs it)."""
+    records = []
+    counts = sorted({1, *agents})
+    for objects_set in objects:
+        for n in counts:
+            env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+            controller = controller_factory(env.config)
+            indices = task_indices(env.num_tasks, episodes)
+            desc = f"{objects_set} N={n}"
+            for index in tqdm(indices, desc=desc, disable=not progress, leave=False):
+                task = env.tasks[index]
+                success, steps = run_episode(env, controller, index, seed + index)
+                scene = load_scene(env.config.family, task.scene)
+                best = optimal_steps(scene, task.targets, task.starts[:n], env.config.resolution, env.config.resolution)
+                records.append(
+                    EpisodeRecord(objects_set, n, index, task.scene, len(task.targets), success, steps, best)
+                )
+            env.close()
+    return records
+
+
+def summarise(records: Sequence[EpisodeRecord], agents: Sequence[int]) -> dict[str, dict[int, dict[str, float]]]:
+    """SR, SPL and EI (fractions) per objects set and N."""
+    out: dict[str, dict[int, dict[str, float]]] = {}
+    for objects_set in sorted({r.objects for r in records}):
+        rows = [r for r in records if r.objects == objects_set]
+        single = {r.task_index: r for r in rows if r.num_agents == 1}
+        out[objects_set] = {}
+        for n in agents:
+            cell = [r for r in rows if r.num_agents == n]
+            ones = [single[r.task_index] for r in cell]
+            out[objects_set][n] = {
+                "SR": success_rate([r.success for r in cell]),
+                "SPL": spl([r.success for r in cell], [r.optimal for r in cell], [r.steps for r in cell]),
+                "EI": float("nan")
+                if n == 1
+                else efficiency_improvement(
+                    [r.success for r in cell],
+                    [r.steps for r in cell],
+                    [o.success for o in ones],
+                    [o.steps for o in ones],
+                ),
+                "episodes": len(cell),
+            }
+    return out
+
+
+def markdown_table(summary: dict[str, dict[int, dict[str, float]]], method: str) -> str:
+    """The paper's Table I layout: SR, SPL, EI (%) per N, one row per objects set."""
+    agents = sorted(next(iter(summary.values())))
+    head = "| Testing setting | Method | " + " | ".join(f"N={n} SR | N={n} SPL | N={n} EI" for n in agents) + " |"
+    rule = "|---|---|" + "---:|" * (3 * len(agents))
+    lines = [head, rule]
+
+    def pct(value: float) -> str:
+        return "-" if math.isnan(value) else f"{100 * value:.2f}"
+
+    for objects_set, cells in summary.items():
+        values = " | ".join(f"{pct(cells[n]['SR'])} | {pct(cells[n]['SPL'])} | {pct(cells[n]['EI'])}" for n in agents)
+        lines.append(f"| {objects_set.capitalize()} objects | {method} | {values} |")
+    return "\n".join(lines)
+
+
+def write_results(folder: str, records: Sequence[EpisodeRecord], summary: dict, meta: dict) -> None:
+    """``results.csv`` and ``results.json`` in ``folder`` (created), written atomically."""
+    os.makedirs(folder, exist_ok=True)
+    buffer = io.StringIO()
+    writer = csv.DictWriter(buffer, fieldnames=list(EpisodeRecord.__dataclass_fields__))
+    writer.writeheader()
+    for r in records:
+        writer.writerow(asdict(r))
+    atomic_write_bytes(os.path.join(folder, "results.csv"), buffer.getvalue().encode())
+    finite = {
+        objects: {str(n): {k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in cell.items()}
+                  for n, cell in cells.items()}
+        for objects, cells in summary.items()
+    }  # fmt: skip
+    body = {"meta": meta, "summary": finite, "episodes": [asdict(r) for r in records]}
+    atomic_write_bytes(os.path.join(folder, "results.json"), json.dumps(body, indent=1, allow_nan=False).encode())
+
+
+def _parse_options(pairs: Sequence[str]) -> dict[str, object]:
+    options: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"option {pair!r} is not KEY=VALUE")
+        try:
+            options[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            options[key] = raw
+    return options
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.evaluate", description=__doc__.splitlines()[0])
+    parser.add_argument("--controller", choices=sorted(CONTROLLERS), default="frontier", help="reference controller")
+    parser.add_argument("--env", default="MAVSN-v0", help="registered id (default MAVSN-v0)")
+    parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], help="numbers of agents N")
+    parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
+    parser.add_argument("--episodes", type=int, default=50, help="tasks per (objects, N) cell")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options, e.g. sharing=central")
+    args = parser.parse_args(argv)
+    for n in args.agents:
+        if not 1 <= n <= 5:
+            raise ValueError(f"--agents {n} is out of range; expected 1..5")
+    options = _parse_options(args.set)
+    records = evaluate(
+        args.env,
+        lambda config: make_controller(args.controller, config),
+        args.agents,
+        args.objects,
+        args.episodes,
+        args.seed,
+        **options,
+    )
+    summary = summarise(records, sorted(set(args.agents)))
+    print(markdown_table(summary, args.controller))
+    folder = args.out or os.path.join("runs", "eval", f"{args.controller}-{args.env}")
+    meta = {"env": args.env, "controller": args.controller, "seed": args.seed, "options": options}
+    write_results(folder, records, summary, meta)
+    print(f"\nwrote {os.path.join(folder, 'results.csv')} and results.json")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

@@ -1,0 +1,71 @@
+"""Reference controllers and the evaluate command: table layout, files, determinism, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.controllers import FrontierController, make_controller
+from sb3_mavsn.envs.config import EnvConfig
+from sb3_mavsn.evaluate import EpisodeRecord, main, summarise, task_indices
+
+FAST = ["--set", "codec=raw"]
+
+
+def test_task_indices_spread_over_the_set() -> None:
+    assert task_indices(100, 5) == [0, 25, 50, 74, 99]
+    assert task_indices(3, 10) == [0, 1, 2]
+    with pytest.raises(ValueError, match="episodes"):
+        task_indices(10, 0)
+
+
+def test_summary_uses_single_agent_runs_for_ei() -> None:
+    records = [
+        EpisodeRecord("known", 1, 0, 20, 1, True, 40, 10),
+        EpisodeRecord("known", 1, 1, 21, 2, False, 500, 12),
+        EpisodeRecord("known", 2, 0, 20, 1, True, 20, 8),
+        EpisodeRecord("known", 2, 1, 21, 2, True, 30, 10),
+    ]
+    cell = summarise(records, [1, 2])["known"][2]
+    assert cell["SR"] == 1.0
+    assert cell["SPL"] == pytest.approx((8 / 20 + 10 / 30) / 2)
+    assert cell["EI"] == pytest.approx((40 - 20) / 40)  # task 1 failed alone, so only task 0 counts
+
+
+def test_frontier_needs_maps_and_subgoals() -> None:
+    with pytest.raises(ValueError, match="observation='map'"):
+        FrontierController(EnvConfig(observation="rgb"))
+    with pytest.raises(ValueError, match="'greedy'"):
+        make_controller("greedy", EnvConfig())
+
+
+def test_evaluate_prints_the_table_and_writes_csv_and_json(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--controller", "frontier", "--agents", "1", "2", "--episodes", "2", "--out", str(tmp_path), *FAST]
+    assert run_cli(main, argv) == 0
+    table = capsys.readouterr().out
+    assert "| Known objects | frontier |" in table and "N=2 EI" in table
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert set(data["summary"]["known"]) == {"1", "2"} and data["summary"]["known"]["1"]["EI"] is None
+    rows = (tmp_path / "results.csv").read_text().strip().splitlines()
+    assert len(rows) == 1 + 4 and rows[0].startswith("objects,num_agents,task_index")
+    assert run_cli(main, [*argv[:-2], "--out", str(tmp_path / "again"), *FAST]) == 0
+    again = json.loads((tmp_path / "again" / "results.json").read_text())
+    assert again["episodes"] == data["episodes"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--agents", "6"], "6"),
+        (["--env", "MAVSN-v9"], "'MAVSN-v9'"),
+        (["--set", "sharing=telepathy"], "'telepathy'"),
+        (["--set", "colour=red"], "colour"),
+    ],
+)
+def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_cli(main, ["--episodes", "1", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert named in err and "\n" not in err
