@@ -57,6 +57,20 @@ def task_indices(num_tasks: int, episodes: int) -> list[int]:
     return sorted({int(i) for i in np.linspace(0, num_tasks - 1, min(episodes, num_tasks)).round()})
 
 
+class PolicyController:
+    """A trained SB3 model as a controller: the deterministic action for each agent's observation."""
+
+    def __init__(self, model: object) -> None:
+        self.model = model
+
+    def reset(self, seed: int | None = None) -> None:
+        """Policies keep no episode state."""
+
+    def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
+        action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
+        return int(action)
+
+
 def run_episode(env: object, controller: Controller, task_index: int, seed: int) -> tuple[bool, int]:
     """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps)."""
     controller.reset(seed)

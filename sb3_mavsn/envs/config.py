@@ -59,6 +59,8 @@ class EnvConfig:
     :param success_reward: extra reward to every agent when the task succeeds (default 0).
     :param step_penalty: reward subtracted per primitive step taken (default 0).
     :param horizon: camera horizon the low-level planner keeps (degrees).
+    :param task_range: ``(start, stop)``: use only these tasks of the set (e.g. to hold some
+        training tasks out for evaluation); ``None`` uses all.
     """
 
     family: str = "rooms"
@@ -80,6 +82,7 @@ class EnvConfig:
     success_reward: float = 0.0
     step_penalty: float = 0.0
     horizon: int = 30
+    task_range: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
         family_spec(self.family)
@@ -108,6 +111,14 @@ class EnvConfig:
                 raise ValueError(f"{name} is {value!r}; expected an integer in {low}..{high}")
         if self.horizon not in (-30, 0, 30, 60):
             raise ValueError(f"horizon is {self.horizon!r}; expected one of (-30, 0, 30, 60)")
+        if self.task_range is not None:
+            size = TASK_SET_SIZES[(self.family, self.split, self.objects)]
+            start, stop = self.task_range
+            if not (isinstance(start, int) and isinstance(stop, int) and 0 <= start < stop <= size):
+                raise ValueError(
+                    f"task_range is {self.task_range!r}; expected (start, stop) with 0 <= start < stop <= {size}"
+                )
+            object.__setattr__(self, "task_range", (start, stop))
         if not isinstance(self.prior, bool):
             raise ValueError(f"prior is {self.prior!r}; expected True or False")
 

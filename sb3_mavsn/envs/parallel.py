@@ -98,7 +98,9 @@ class MAVSNParallelEnv(ParallelEnv):
         self._observation_spaces = {agent: self._make_observation_space() for agent in self.possible_agents}
         self._action_spaces = {agent: spaces.Discrete(n_actions) for agent in self.possible_agents}
         self.agents: list[str] = []
-        self._tasks: tuple[Task, ...] = load_task_set(self.config.family, self.config.split, self.config.objects)
+        tasks = load_task_set(self.config.family, self.config.split, self.config.objects)
+        start, stop = self.config.task_range or (0, len(tasks))
+        self._tasks: tuple[Task, ...] = tasks[start:stop]
         self._rng = np.random.default_rng()
         self._segmenter = None
         self._codec = None

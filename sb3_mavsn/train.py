@@ -1,0 +1,252 @@
+"""``python -m sb3_mavsn.train``: train the high-level policy with PPO or A2C (parameter sharing).
+
+Example::
+
+    python -m sb3_mavsn.train --algo ppo --env MAVSN-v0 --agents 3 --timesteps 200000 --out runs/ppo
+
+Every agent of every env copy is one slot of an SB3 VecEnv sharing one
+:class:`~sb3_mavsn.policies.MAVSNPolicy`. Hyperparameters come from the RL-Zoo-format YAML
+(``--config``, default ``zoo_configs/<algo>.yml`` when present, else the paper's: Adam,
+learning rate 1e-4, gamma 0.99). The run folder gets TensorBoard logs (``tb/``), checkpoints
+(``checkpoints/``, written atomically every ``--checkpoint-every`` decisions and on Ctrl-C),
+periodic evaluations on held-out training tasks (``evaluations.json``) and ``model.zip``.
+``--resume`` continues from the newest checkpoint and keeps counting timesteps. Training
+tasks exclude the last :data:`HELD_OUT` tasks of the training set, which evaluation uses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from stable_baselines3 import A2C, PPO
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+
+import sb3_mavsn
+from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.envs.registration import spec_options
+from sb3_mavsn.policies import MAVSNPolicy
+
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C}
+HELD_OUT = 100
+"""Training tasks kept out of training for the periodic evaluation."""
+PAPER_HYPERPARAMETERS = {"learning_rate": 1e-4, "gamma": 0.99}
+_ZOO_ONLY_KEYS = {
+    "n_timesteps",
+    "policy",
+    "n_envs",
+    "normalize",
+    "env_wrapper",
+    "frame_stack",
+    "callback",
+    "env_kwargs",
+}
+
+
+def load_hyperparameters(path: str | None, algo: str, env_id: str) -> dict[str, Any]:
+    """The ``env_id`` entry of an RL-Zoo YAML (without zoo-only keys), or the paper's defaults.
+
+    :raises ValueError: for a missing or malformed file, or a file without ``env_id``.
+    """
+    if path is None:
+        default = os.path.join("zoo_configs", f"{algo}.yml")
+        if not os.path.isfile(default):
+            return dict(PAPER_HYPERPARAMETERS)
+        path = default
+    if not os.path.isfile(path):
+        raise ValueError(f"config file {path!r} does not exist")
+    try:
+        data = yaml.safe_load(Path(path).read_text())
+    except yaml.YAMLError as exc:
+        raise ValueError(f"config file {path!r} is not valid YAML: {exc}") from None
+    if not isinstance(data, dict) or env_id not in data:
+        raise ValueError(f"config file {path!r} has no entry for {env_id!r}")
+    entry = {k: v for k, v in data[env_id].items() if k not in _ZOO_ONLY_KEYS}
+    if isinstance(entry.get("policy_kwargs"), str):
+        raise ValueError(f"config file {path!r}: give policy_kwargs as a mapping, not a Python string")
+    return entry
+
+
+def save_atomic(model: BaseAlgorithm, path: str) -> None:
+    """``model.save`` through a temporary file and a rename."""
+    folder = os.path.dirname(os.path.abspath(path))
+    with tempfile.TemporaryDirectory(dir=folder) as tmp:
+        temporary = os.path.join(tmp, "model.zip")
+        model.save(temporary)
+        with open(temporary, "rb") as fh:
+            atomic_write_bytes(path, fh.read())
+
+
+class CheckpointAndEvaluate(BaseCallback):
+    """Atomic checkpoints and held-out evaluation every so many agent decisions."""
+
+    def __init__(self, folder: str, checkpoint_every: int, eval_every: int, evaluate: Any) -> None:
+        super().__init__()
+        self.folder, self.checkpoint_every, self.eval_every, self.evaluate = (
+            folder,
+            checkpoint_every,
+            eval_every,
+            evaluate,
+        )
+        self._next_checkpoint = self._next_eval = 0
+        self.history: list[dict[str, float]] = []
+
+    def _on_training_start(self) -> None:
+        now = self.model.num_timesteps
+        self._next_checkpoint = now + self.checkpoint_every
+        self._next_eval = now + self.eval_every if self.eval_every else np.inf
+        path = os.path.join(self.folder, "evaluations.json")
+        if os.path.isfile(path):
+            self.history = json.loads(Path(path).read_text())
+
+    def checkpoint(self) -> str:
+        os.makedirs(os.path.join(self.folder, "checkpoints"), exist_ok=True)
+        path = os.path.join(self.folder, "checkpoints", f"model_{self.model.num_timesteps:09d}.zip")
+        save_atomic(self.model, path)
+        return path
+
+    def _on_step(self) -> bool:
+        if self.model.num_timesteps >= self._next_checkpoint:
+            self.checkpoint()
+            self._next_checkpoint += self.checkpoint_every
+        if self.model.num_timesteps >= self._next_eval:
+            result = {"timesteps": self.model.num_timesteps, **self.evaluate(self.model)}
+            self.history.append(result)
+            self.logger.record("eval/SR", result["SR"])
+            self.logger.record("eval/SPL", result["SPL"])
+            atomic_write_bytes(
+                os.path.join(self.folder, "evaluations.json"), json.dumps(self.history, indent=1).encode()
+            )
+            self._next_eval += self.eval_every
+        return True
+
+
+def latest_checkpoint(folder: str) -> str | None:
+    """The newest checkpoint of a run folder, if any."""
+    folder = os.path.join(folder, "checkpoints")
+    if not os.path.isdir(folder):
+        return None
+    names = sorted(n for n in os.listdir(folder) if n.startswith("model_") and n.endswith(".zip"))
+    return os.path.join(folder, names[-1]) if names else None
+
+
+def held_out_evaluator(env_id: str, num_agents: int, episodes: int, seed: int, options: dict[str, Any]) -> Any:
+    """A function ``model -> {"SR", "SPL"}`` over the held-out training tasks."""
+    from sb3_mavsn.evaluate import PolicyController, run_episode, task_indices
+    from sb3_mavsn.metrics import spl, success_rate
+    from sb3_mavsn.scenes.families import load_scene
+    from sb3_mavsn.sim.optimal import optimal_steps
+
+    def evaluate(model: BaseAlgorithm) -> dict[str, float]:
+        env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
+        indices = task_indices(env.num_tasks, episodes)
+        controller = PolicyController(model)
+        outcomes, optimal, steps = [], [], []
+        for index in indices:
+            success, used = run_episode(env, controller, index, seed + index)
+            task = env.tasks[index]
+            scene = load_scene(env.config.family, task.scene)
+            optimal.append(optimal_steps(scene, task.targets, task.starts[:num_agents]))
+            outcomes.append(success)
+            steps.append(used)
+        return {"SR": success_rate(outcomes), "SPL": spl(outcomes, optimal, steps)}
+
+    return evaluate
+
+
+def train(
+    algo: str = "ppo",
+    env_id: str = "MAVSN-v0",
+    num_agents: int = 3,
+    timesteps: int = 20_000,
+    seed: int = 0,
+    n_envs: int = 2,
+    config: str | None = None,
+    out: str = "runs/train",
+    resume: bool = False,
+    checkpoint_every: int = 5_000,
+    eval_every: int = 10_000,
+    eval_episodes: int = 10,
+    progress: bool = True,
+    options: dict[str, Any] | None = None,
+) -> BaseAlgorithm:
+    """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``)."""
+    if algo not in ALGOS:
+        raise ValueError(f"unknown algo {algo!r}; expected one of {sorted(ALGOS)}")
+    spec_options(env_id)
+    if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
+        raise ValueError(f"timesteps is {timesteps!r}; expected a positive integer")
+    options = dict(options or {})
+    os.makedirs(out, exist_ok=True)
+    hyper = load_hyperparameters(config, algo, env_id)
+    total = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).num_tasks
+    training = {**options, "task_range": (0, total - HELD_OUT)}
+    held_out = {**options, "task_range": (total - HELD_OUT, total)}
+    vec = sb3_mavsn.make_vec_env(env_id, num_agents=num_agents, n_envs=n_envs, seed=seed, **training)
+    checkpoint = latest_checkpoint(out) if resume else None
+    if resume and checkpoint is None:
+        raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
+    if checkpoint is not None:
+        model = ALGOS[algo].load(checkpoint, env=vec, tensorboard_log=os.path.join(out, "tb"))
+    else:
+        model = ALGOS[algo](MAVSNPolicy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **hyper)
+    evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
+    callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
+    try:
+        model.learn(
+            timesteps,
+            callback=CallbackList([callback]),
+            progress_bar=progress,
+            reset_num_timesteps=checkpoint is None,
+            tb_log_name=algo,
+        )
+    except KeyboardInterrupt:
+        path = callback.checkpoint()
+        print(f"\ninterrupted: saved {path}", file=sys.stderr)
+        raise
+    save_atomic(model, os.path.join(out, "model.zip"))
+    return model
+
+
+def main(argv: list[str] | None = None) -> int:
+    from sb3_mavsn.evaluate import _parse_options
+
+    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.train", description=__doc__.splitlines()[0])
+    parser.add_argument("--algo", default="ppo", help=f"one of {sorted(ALGOS)}")
+    parser.add_argument("--env", default="MAVSN-v0")
+    parser.add_argument("--agents", type=int, default=3)
+    parser.add_argument("--timesteps", type=int, default=20_000, help="agent decisions to train for")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--n-envs", type=int, default=2, help="env copies (each with --agents slots)")
+    parser.add_argument("--config", default=None, help="RL-Zoo YAML (default zoo_configs/<algo>.yml)")
+    parser.add_argument("--out", default="runs/train")
+    parser.add_argument("--resume", action="store_true")
+    parser.add_argument("--checkpoint-every", type=int, default=5_000)
+    parser.add_argument("--eval-every", type=int, default=10_000, help="0 disables evaluation")
+    parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options")
+    args = parser.parse_args(argv)
+    start = time.time()
+    try:
+        train(
+            args.algo, args.env, args.agents, args.timesteps, args.seed, args.n_envs, args.config, args.out,
+            args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, _parse_options(args.set),
+        )  # fmt: skip
+    except KeyboardInterrupt:
+        return 130
+    print(f"trained {args.timesteps} decisions in {time.time() - start:.0f} s: {os.path.join(args.out, 'model.zip')}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

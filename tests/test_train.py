@@ -1,0 +1,63 @@
+"""The train command: model, checkpoints and TensorBoard files; resume keeps counting; bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+from stable_baselines3 import PPO
+
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.train import latest_checkpoint, load_hyperparameters, main
+
+TINY = ["--agents", "2", "--n-envs", "1", "--set", "codec=raw", "max_steps=12", "--config", "{config}"]
+
+
+@pytest.fixture()
+def tiny_config(tmp_path: Path) -> str:
+    path = tmp_path / "tiny.yml"
+    path.write_text("MAVSN-v0:\n  n_steps: 8\n  batch_size: 8\n  n_epochs: 1\n  learning_rate: 0.0001\n")
+    return str(path)
+
+
+def _argv(out: Path, config: str, *extra: str) -> list[str]:
+    tiny = [a.replace("{config}", config) for a in TINY]
+    return ["--timesteps", "16", "--out", str(out), "--checkpoint-every", "16", "--eval-every", "16",
+            "--eval-episodes", "1", *tiny, *extra]  # fmt: skip
+
+
+def test_train_writes_model_checkpoint_tensorboard_and_evaluation(tmp_path: Path, tiny_config: str) -> None:
+    out = tmp_path / "run"
+    assert run_cli(main, _argv(out, tiny_config)) == 0
+    assert (out / "model.zip").is_file()
+    assert latest_checkpoint(str(out)) is not None
+    assert any(p.name.startswith("events.out.tfevents") for p in (out / "tb").rglob("*"))
+    history = json.loads((out / "evaluations.json").read_text())
+    assert history and {"SR", "SPL", "timesteps"} <= set(history[0])
+    first = PPO.load(out / "model.zip").num_timesteps
+    assert run_cli(main, [*_argv(out, tiny_config), "--resume"]) == 0
+    assert PPO.load(out / "model.zip").num_timesteps > first
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--algo", "dqn"], "'dqn'"),
+        (["--env", "CartPole-v1"], "'CartPole-v1'"),
+        (["--set", "sharing=telepathy"], "'telepathy'"),
+        (["--config", "/no/such.yml"], "/no/such.yml"),
+        (["--resume", "--out", "/tmp/sb3-mavsn-no-run-here"], "no checkpoint"),
+    ],
+)
+def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_cli(main, ["--timesteps", "8", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert named in err and "\n" not in err
+
+
+def test_zoo_configs_load_for_every_id() -> None:
+    for algo in ("ppo", "a2c"):
+        for env_id in ("MAVSN-v0", "MAVSN-Apartments-v0"):
+            hyper = load_hyperparameters(f"zoo_configs/{algo}.yml", algo, env_id)
+            assert hyper["learning_rate"] == 1e-4 and hyper["gamma"] == 0.99 and "policy" not in hyper
