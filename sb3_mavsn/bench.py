@@ -4,6 +4,8 @@ Benchmarks run on one core (the process pins itself to a single CPU where the OS
 after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
 
 - ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
+- ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
+  nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents, oracle and learned segmentation.
 """
 
@@ -24,13 +26,34 @@ def _sim() -> dict:
     return sim_benchmark()
 
 
+def _perception() -> dict:
+    from sb3_mavsn.comm.autoencoder import autoencoder_iou, compression_ratio
+    from sb3_mavsn.mapping.benchmark import map_occupied_iou, mapping_ms
+    from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
+    from sb3_mavsn.perception.segmenters import learned_miou, segmenter_ms
+
+    rooms, apartments = nearest_colour_miou("rooms"), nearest_colour_miou("apartments")
+    return {
+        "segmenter_ms": round(segmenter_ms(), 3),
+        "mapping_ms": round(mapping_ms(), 3),
+        "miou_rooms": round(learned_miou("rooms"), 4),
+        "miou_apartments": round(learned_miou("apartments"), 4),
+        "nearest_colour_miou": round((rooms + apartments) / 2, 4),
+        "nearest_colour_miou_rooms": round(rooms, 4),
+        "nearest_colour_miou_apartments": round(apartments, 4),
+        "map_occupied_iou": round(map_occupied_iou(), 4),
+        "autoencoder_iou": round(autoencoder_iou(), 4),
+        "compression_ratio": round(compression_ratio(), 1),
+    }
+
+
 def _env() -> dict:
     from sb3_mavsn.envs.benchmark import env_benchmark
 
     return env_benchmark()
 
 
-BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "env": _env}
+BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "perception": _perception, "env": _env}
 
 
 def pin_to_one_core() -> None:
