@@ -9,6 +9,9 @@ gaps that DESIGN.md lists, all mended here in one place:
   terminated and skip the value bootstrap: set from the truncation flags;
 - ``get_attr``/``set_attr``/``env_method`` are missing (EvalCallback needs them): answered
   from the underlying PettingZoo envs;
+- at an episode end the Markov wrapper merges the auto-reset's infos over the final step's,
+  so ``info`` would describe the next episode: :class:`FinalInfoMarkovVectorEnv` keeps the
+  final infos (as SB3's own VecEnvs do);
 - SB3 adds no Monitor to a VecEnv: the result is wrapped in ``VecMonitor``.
 """
 
@@ -19,9 +22,31 @@ from typing import Any
 import numpy as np
 import supersuit
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 import sb3_mavsn
+
+
+class FinalInfoMarkovVectorEnv(MarkovVectorEnv):
+    """SuperSuit's PettingZoo-to-vector wrapper whose end-of-episode infos describe that episode."""
+
+    def __init__(self, par_env: Any) -> None:
+        super().__init__(par_env)
+        self._stepping = False
+
+    def step(self, actions: Any) -> Any:
+        self._stepping = True
+        try:
+            return super().step(actions)
+        finally:
+            self._stepping = False
+
+    def reset(self, seed: int | None = None, options: dict | None = None) -> Any:
+        observations, infos = super().reset(seed=seed, options=options)
+        if self._stepping:  # the auto-reset inside step(): keep the final infos of the episode
+            return observations, [{} for _ in infos]
+        return observations, infos
 
 
 class SeededSB3VecEnv(SB3VecEnvWrapper):
@@ -81,7 +106,7 @@ def make_vec_env(env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | 
     if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
         raise ValueError(f"n_envs is {n_envs!r}; expected a positive integer")
     par_env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-    markov = supersuit.pettingzoo_env_to_vec_env_v1(par_env)
+    markov = FinalInfoMarkovVectorEnv(par_env)
     concat = supersuit.concat_vec_envs_v1(markov, n_envs, num_cpus=0, base_class="gymnasium")
     vec = SeededSB3VecEnv(concat)
     if seed is not None:

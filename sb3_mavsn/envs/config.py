@@ -16,6 +16,7 @@ RGB+RL (Random)             ``observation="rgb", sharing="none", action_mode="pr
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, fields
 
 from sb3_mavsn.scenes.families import family_spec
@@ -109,6 +110,10 @@ class EnvConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise ValueError(f"{name} is {value!r}; expected an integer in {low}..{high}")
+        for name in ("alpha", "beta", "found_reward", "success_reward", "step_penalty"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+                raise ValueError(f"{name} is {value!r}; expected a finite number")
         if self.horizon not in (-30, 0, 30, 60):
             raise ValueError(f"horizon is {self.horizon!r}; expected one of (-30, 0, 30, 60)")
         if self.task_range is not None:

@@ -70,6 +70,7 @@ from sb3_mavsn.scenes.tasks import Task, load_task_set
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_shape
 from sb3_mavsn.sim.simulator import NUM_ACTIONS, Action, Simulator
 
+RENDER_PIXELS_PER_METRE = 60
 FOUND_EVENT_BYTES = 2
 """Bytes of a found event: the category id and the finder's index."""
 POSE_FEATURES = 5
@@ -102,11 +103,21 @@ class MAVSNParallelEnv(ParallelEnv):
         start, stop = self.config.task_range or (0, len(tasks))
         self._tasks: tuple[Task, ...] = tasks[start:stop]
         self._rng = np.random.default_rng()
+        # Load the shipped networks now, so a missing or broken file fails here, not mid-episode.
         self._segmenter = None
+        if self.config.segmentation == "learned":
+            from sb3_mavsn.perception.segmenters import make_segmenter
+
+            self._segmenter = make_segmenter("learned")
         self._codec = None
+        if self.config.sharing == "comm" and self.config.codec == "autoencoder" and self.config.num_agents > 1:
+            from sb3_mavsn.comm.autoencoder import MapCodec
+
+            self._codec = MapCodec.load()
         self._sim: Simulator | None = None
         self._know: list[AgentKnowledge] = []
         self.task: Task | None = None
+        self.task_index: int | None = None
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -147,14 +158,18 @@ class MAVSNParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------------- reset
     def reset(self, seed: int | None = None, options: dict | None = None) -> tuple[dict, dict]:
-        """Start an episode on a task drawn from the task set (or ``options={"task_index": i}``)."""
+        """Start an episode on a task drawn from the task set (or ``options={"task_index": i}``).
+
+        Other option keys are ignored (PettingZoo's API test passes arbitrary ones).
+        """
         if seed is not None:
             self._rng = np.random.default_rng(seed)
         index = (options or {}).get("task_index")
         if index is None:
             index = int(self._rng.integers(len(self._tasks)))
-        elif not isinstance(index, int | np.integer) or not 0 <= index < len(self._tasks):
+        elif isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < len(self._tasks):
             raise ValueError(f"task_index is {index!r}; expected 0..{len(self._tasks) - 1}")
+        self.task_index = int(index)
         cfg = self.config
         self.task = task = self._tasks[int(index)]
         scene = load_scene(cfg.family, task.scene)
@@ -181,12 +196,8 @@ class MAVSNParallelEnv(ParallelEnv):
         return self.config.observation == "rgb" or self.config.segmentation == "learned"
 
     def _segment(self, view: Any) -> np.ndarray:
-        if self.config.segmentation == "oracle":
-            return view.semantic
         if self._segmenter is None:
-            from sb3_mavsn.perception.segmenters import make_segmenter
-
-            self._segmenter = make_segmenter("learned")
+            return view.semantic
         return self._segmenter.segment(view)
 
     def _perceive(self) -> None:
@@ -227,19 +238,15 @@ class MAVSNParallelEnv(ParallelEnv):
                 self._know[r].bytes_received += size
 
     def _encode(self, own: np.ndarray) -> tuple[Any, int]:
-        if self.config.codec == "raw":
-            return own, own.nbytes
         if self._codec is None:
-            from sb3_mavsn.comm.autoencoder import MapCodec
-
-            self._codec = MapCodec.load()
+            return own, own.nbytes
         message = self._codec.encode(own)
         return message, int(message.nbytes)
 
     def _decode(self, message: Any, shape: tuple[int, ...]) -> np.ndarray:
-        if self.config.codec == "raw":
+        if self._codec is None:
             return message
-        return self._codec.decode(message, shape)  # type: ignore[union-attr]
+        return self._codec.decode(message, shape)
 
     def _broadcast_found(self, finder: int, targets: tuple[str, ...]) -> None:
         for target in targets:
@@ -317,6 +324,8 @@ class MAVSNParallelEnv(ParallelEnv):
         chosen = []
         for agent in self.possible_agents:
             act = actions[agent]
+            if isinstance(act, np.ndarray) and act.shape == () and np.issubdtype(act.dtype, np.integer):
+                act = act.item()  # what SB3's predict returns for one observation
             space = self.action_space(agent)
             if isinstance(act, bool) or not isinstance(act, int | np.integer) or not 0 <= act < space.n:
                 raise ValueError(f"action {act!r} of {agent} is outside {space}")
@@ -431,7 +440,8 @@ class MAVSNParallelEnv(ParallelEnv):
                 "success": sim.success,
                 "bytes_sent": self._know[a].bytes_sent,
                 "bytes_received": self._know[a].bytes_received,
-                "task": None if self.task is None else self.task.scene,
+                "task_index": self.task_index,
+                "scene": None if self.task is None else self.task.scene,
             }
             for a, name in enumerate(self.possible_agents)
         }
@@ -446,7 +456,11 @@ class MAVSNParallelEnv(ParallelEnv):
         from sb3_mavsn.sim.topdown import draw_topdown
 
         sim = self._sim
-        top = draw_topdown(sim.scene, targets=sim.targets, paths=[k.path for k in self._know], show_grid=False)
+        drawn = draw_topdown(sim.scene, RENDER_PIXELS_PER_METRE, sim.targets, [k.path for k in self._know], False)
+        # One frame size per family (video encoders need it): the top view on a fixed canvas.
+        side = int(MAP_EXTENT[self.config.family] * RENDER_PIXELS_PER_METRE)
+        top = np.full((side, side, 3), 30, dtype=np.uint8)
+        top[: drawn.shape[0], : drawn.shape[1]] = drawn[:side, :side]
         views = np.concatenate([sim.view(a, rgb=True).rgb for a in range(sim.num_agents)], axis=1)
         scale = top.shape[1] / views.shape[1]
         views = cv2.resize(

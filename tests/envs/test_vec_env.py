@@ -1,0 +1,139 @@
+"""Parameter sharing through SuperSuit (:mod:`sb3_mavsn.vec_env`): slots, seeding, truncation
+flags, attribute access, the monitor, and a tiny deterministic PPO run."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+import torch
+from gymnasium import spaces
+from stable_baselines3 import PPO
+from stable_baselines3.common.vec_env import VecEnv, VecMonitor
+
+import sb3_mavsn
+from sb3_mavsn.scenes.labels import NUM_CATEGORIES
+from sb3_mavsn.sim.simulator import Action
+
+ENV_ID = "MAVSN-v0"
+
+
+def make_vec(**options: Any) -> VecEnv:
+    kwargs: dict[str, Any] = {"num_agents": 2, "n_envs": 2, "seed": 0, "codec": "raw"}
+    kwargs.update(options)
+    return sb3_mavsn.make_vec_env(ENV_ID, **kwargs)
+
+
+def test_slots_and_dict_observations() -> None:
+    vec = make_vec()
+    assert isinstance(vec, VecMonitor)
+    assert vec.num_envs == 4
+    assert isinstance(vec.observation_space, spaces.Dict)
+    assert vec.observation_space["map"].shape == (NUM_CATEGORIES + 4, 16, 16)
+    assert vec.action_space == spaces.Discrete(16 * 16)
+    obs = vec.reset()
+    assert set(obs) == {"map", "pose", "last_action", "targets"}
+    assert obs["map"].shape == (4, NUM_CATEGORIES + 4, 16, 16) and obs["map"].dtype == np.uint8
+    for key, space in vec.observation_space.spaces.items():
+        assert all(space.contains(obs[key][i]) for i in range(4)), key
+
+
+def test_seed_gives_copy_i_the_task_of_seed_plus_i() -> None:
+    vec = make_vec(seed=5)
+    vec.reset()
+    tasks = vec.get_attr("task")
+    assert len(tasks) == 4
+    assert tasks[0] == tasks[1] and tasks[2] == tasks[3]  # two agents share one copy
+    for copy in range(2):
+        env = sb3_mavsn.parallel_env(ENV_ID, num_agents=2, codec="raw")
+        env.reset(seed=5 + copy)
+        assert tasks[2 * copy] == env.task
+    assert vec.get_attr("task", indices=[2]) == [tasks[2]]
+
+
+def test_bad_n_envs_raises() -> None:
+    with pytest.raises(ValueError, match="n_envs"):
+        make_vec(n_envs=0)
+
+
+def _learn(seed: int) -> tuple[dict[str, torch.Tensor], dict[str, torch.Tensor]]:
+    """The policy weights before and after ``learn(32)``."""
+    vec = make_vec()
+    model = PPO("MultiInputPolicy", vec, n_steps=8, batch_size=16, n_epochs=1, seed=seed, device="cpu")
+    before = {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
+    model.learn(32)
+    assert model.num_timesteps == 32
+    return before, {k: v.detach().clone() for k, v in model.policy.state_dict().items()}
+
+
+def test_ppo_learns_and_is_reproducible_under_a_seed() -> None:
+    (init_a, first), (init_b, second) = _learn(3), _learn(3)
+    assert first.keys() == second.keys()
+    for key in first:
+        assert torch.equal(init_a[key], init_b[key]), key
+        assert torch.equal(first[key], second[key]), key
+    # The update did change the weights.
+    assert any(not torch.equal(init_a[k], first[k]) for k in first)
+
+
+def _step_until_done(vec: VecEnv, action: int, limit: int = 20) -> tuple[list[dict], list[np.ndarray], int]:
+    rewards = []
+    for k in range(limit):
+        _, reward, dones, infos = vec.step(np.full(vec.num_envs, action, dtype=np.int64))
+        rewards.append(reward)
+        if dones.any():
+            return infos, rewards, k + 1
+    raise AssertionError("no episode ended")
+
+
+def test_truncation_sets_time_limit_truncated_and_keeps_the_terminal_observation() -> None:
+    vec = make_vec(n_envs=1, max_steps=4, macro_steps=2)
+    vec.reset()
+    infos, _, _ = _step_until_done(vec, action=0)
+    for info in infos:
+        assert info["TimeLimit.truncated"] is True
+        terminal = info["terminal_observation"]
+        assert vec.observation_space.contains({k: np.asarray(v) for k, v in terminal.items()})
+
+
+def test_termination_is_not_flagged_as_truncation() -> None:
+    vec = make_vec(n_envs=1, action_mode="primitive")
+    vec.reset()
+    _, _, dones, infos = vec.step(np.full(2, int(Action.DONE)))
+    assert dones.all()
+    assert [info["TimeLimit.truncated"] for info in infos] == [False, False]
+
+
+def test_the_info_at_an_episode_end_describes_the_episode_that_ended() -> None:
+    vec = make_vec(num_agents=1, n_envs=1, action_mode="primitive")
+    vec.reset()
+    task = vec.get_attr("task")[0]
+    vec.step(np.array([int(Action.ROTATE_RIGHT)]))
+    _, _, dones, infos = vec.step(np.array([int(Action.DONE)]))
+    assert dones[0]
+    assert infos[0]["done"] is True
+    assert infos[0]["episode_steps"] == 2
+    assert infos[0]["scene"] == task.scene
+
+
+def test_get_attr_reads_the_render_mode_of_every_slot() -> None:
+    assert make_vec().get_attr("render_mode") == [None] * 4
+    vec = make_vec(n_envs=1, render_mode="rgb_array")
+    assert vec.get_attr("render_mode") == ["rgb_array", "rgb_array"]
+    vec.reset()
+    frames = vec.env_method("render", indices=[0])
+    assert frames[0].dtype == np.uint8 and frames[0].ndim == 3
+
+
+def test_vec_monitor_reports_episode_return_and_length() -> None:
+    vec = make_vec(n_envs=1, max_steps=6, macro_steps=2)
+    vec.reset()
+    infos, rewards, steps = _step_until_done(vec, action=37)
+    for slot, info in enumerate(infos):
+        episode = info["episode"]
+        assert episode["l"] == steps
+        assert episode["r"] == pytest.approx(sum(float(r[slot]) for r in rewards), abs=1e-5)
+    # The next step starts a fresh episode: no episode info until it ends.
+    _, _, dones, infos = vec.step(np.zeros(2, dtype=np.int64))
+    assert not dones.any() and all("episode" not in info for info in infos)
