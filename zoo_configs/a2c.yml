@@ -8,8 +8,6 @@ MAVSN-v0: &mavsn
   gamma: 0.99
   n_steps: 16
   ent_coef: 0.01
-  env_kwargs:
-    codec: autoencoder
 
 MAVSN-Apartments-v0:
   <<: *mavsn

@@ -13,8 +13,6 @@ MAVSN-v0: &mavsn
   gae_lambda: 0.95
   ent_coef: 0.01
   clip_range: 0.2
-  env_kwargs:
-    codec: autoencoder
 
 MAVSN-Apartments-v0:
   <<: *mavsn
