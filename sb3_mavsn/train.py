@@ -186,6 +186,9 @@ def train(
     spec_options(env_id)
     if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
         raise ValueError(f"timesteps is {timesteps!r}; expected a positive integer")
+    checkpoint = latest_checkpoint(out) if resume else None
+    if resume and checkpoint is None:
+        raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
     options = dict(options or {})
     os.makedirs(out, exist_ok=True)
     hyper = load_hyperparameters(config, algo, env_id)
@@ -193,9 +196,6 @@ def train(
     training = {**options, "task_range": (0, total - HELD_OUT)}
     held_out = {**options, "task_range": (total - HELD_OUT, total)}
     vec = sb3_mavsn.make_vec_env(env_id, num_agents=num_agents, n_envs=n_envs, seed=seed, **training)
-    checkpoint = latest_checkpoint(out) if resume else None
-    if resume and checkpoint is None:
-        raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
     if checkpoint is not None:
         model = ALGOS[algo].load(checkpoint, env=vec, tensorboard_log=os.path.join(out, "tb"))
     else:
