@@ -1,0 +1,113 @@
+"""``python -m sb3_mavsn.perception {train,eval}``: train the learned segmenter, or score it.
+
+- ``train [--frames N --epochs E --out PATH --seed S]`` renders N frames in the TRAINING scenes
+  of both families, reduces them to region graphs, trains the network from scratch with a
+  progress bar, and writes the weights atomically (a plain dict of tensors and metadata that
+  loads with ``torch.load(weights_only=True)``).
+- ``eval [--weights PATH --frames N]`` prints per-class IoU and mIoU on N frames of each
+  family's TEST scenes, beside the nearest-colour baseline's mIoU on the same frames.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shlex
+import sys
+import time
+
+import numpy as np
+import torch
+
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
+from sb3_mavsn.perception.network import NetConfig, save_weights
+from sb3_mavsn.perception.scores import iou_per_class, mean_iou
+from sb3_mavsn.perception.segmenters import DEFAULT_WEIGHTS, LearnedSegmenter
+from sb3_mavsn.perception.training import gather_graphs, test_confusion, train_regionnet
+from sb3_mavsn.scenes.families import FAMILIES
+from sb3_mavsn.scenes.labels import LABEL_NAMES, NUM_LABELS
+
+
+def _positive(text: str) -> int:
+    value = int(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
+    return value
+
+
+def _train(args: argparse.Namespace) -> int:
+    out_dir = os.path.dirname(os.path.abspath(args.out))
+    if not os.path.isdir(out_dir):
+        raise ValueError(f"output folder {out_dir!r} does not exist")
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    data = gather_graphs(args.frames, "train", seed=args.seed, resolution=args.resolution, progress=True)
+    render_s = time.perf_counter() - start
+    config = NetConfig(NUM_LABELS, hidden=args.hidden, rounds=args.rounds)
+    net, summary = train_regionnet(data, config, args.epochs, args.batch_frames, args.lr, args.seed, progress=True)
+    meta: dict[str, object] = {
+        **summary,
+        "num_labels": NUM_LABELS,
+        "resolution": args.resolution,
+        "families": sorted(FAMILIES),
+        "split": "train",
+        "threads": args.threads,
+        "render_seconds": round(render_s, 1),
+        "wall_seconds": round(time.perf_counter() - start, 1),
+        "command": "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv),
+    }
+    save_weights(args.out, net, meta)
+    print(f"wrote {args.out} ({os.path.getsize(args.out) / 1e6:.2f} MB) after {meta['wall_seconds']} s")
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    segmenter = LearnedSegmenter.from_file(args.weights)
+    torch.set_num_threads(args.threads)
+    ious, summary = {}, []
+    for family in sorted(FAMILIES):
+        matrix = test_confusion(segmenter.segment_arrays, family, args.frames, seed=1)
+        ious[family] = np.where(matrix.sum(axis=1) > 0, iou_per_class(matrix), np.nan)
+        baseline = nearest_colour_miou(family, test_frames=args.frames) if args.baseline else float("nan")
+        summary.append(f"{family}: mIoU {mean_iou(matrix):.3f} (nearest colour {baseline:.3f}), {args.frames} frames")
+    families = sorted(FAMILIES)
+    print(f"{'label':<16}" + "".join(f"{f:>12}" for f in families))
+    for k in range(NUM_LABELS):
+        if all(np.isnan(ious[f][k]) for f in families):
+            continue
+        print(f"{LABEL_NAMES[k]:<16}" + "".join(f"{ious[f][k]:>12.3f}" for f in families))
+    print("\n".join(summary))
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.perception", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True)
+    train = sub.add_parser("train", help="train the learned segmenter from scratch")
+    train.add_argument("--frames", type=_positive, default=40_000, help="training frames, half per family")
+    train.add_argument("--epochs", type=_positive, default=20)
+    train.add_argument("--batch-frames", type=_positive, default=64, help="frames per optimisation step")
+    train.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule)")
+    train.add_argument("--hidden", type=_positive, default=256, help="width of the region embeddings")
+    train.add_argument("--rounds", type=int, default=2, help="message-passing rounds between adjacent regions")
+    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--resolution", type=_positive, default=128, help="frame side in pixels")
+    train.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    train.add_argument("--out", default="segmenter.pt", help="weights file to write")
+    ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")
+    ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
+    ev.add_argument("--frames", type=_positive, default=150, help="test frames per family")
+    ev.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    ev.add_argument("--no-baseline", dest="baseline", action="store_false", help="skip the nearest-colour figure")
+    args = parser.parse_args(argv)
+    args.argv = argv
+    if args.command == "train":
+        if args.rounds < 0:
+            raise ValueError(f"rounds is {args.rounds}; expected 0 or more")
+        return _train(args)
+    return _eval(args)
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

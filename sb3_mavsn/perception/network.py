@@ -1,0 +1,379 @@
+"""The learned segmenter's model: region proposals from RGB-D, classified by a small graph network.
+
+Segmentation runs in two steps, like an instance segmenter (the paper's Mask R-CNN) but
+much cheaper:
+
+1. **Regions** (in :func:`region_graph`, compiled): neighbouring pixels join one region when
+   their log-chromaticity ``log(1 + c) - mean_c log(1 + c)`` agrees (the renderer's
+   shading, textures and distance fall-off are multiplicative, so chromaticity is nearly
+   constant over one object instance) and their depth is continuous. On test frames these
+   regions are almost exactly the object instances: labelling each region with its
+   ground-truth majority label scores mIoU ~0.98.
+2. **Classification** (:class:`RegionNet`, torch): every region gets
+   :data:`NUM_FEATURES` descriptors (:func:`region_graph`: colour, chromaticity, brightness
+   and texture statistics, metric size from depth, image position, camera-frame height);
+   an MLP embeds them, rounds of message passing mix in the embeddings of adjacent regions
+   (all neighbours, the ones below -- what an object stands on -- and the ones above), and a
+   linear layer gives per-region logits. Every pixel takes its region's label.
+
+The network therefore reads depth as well as colour (the agents are RGB-D; the paper
+segments RGB alone).
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import os
+from dataclasses import asdict, dataclass
+
+import numba
+import numpy as np
+import torch
+from torch import nn
+
+from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.sim.render import FIELD_OF_VIEW_DEG
+
+NUM_FEATURES = 30
+"""Descriptors per region (see :func:`region_graph`)."""
+NUM_RELATIONS = 3
+"""Edge kinds between adjacent regions: any neighbour, the neighbour below, the neighbour above."""
+CHROMA_TOLERANCE = 0.02
+"""Largest log-chromaticity step inside one region (plus ``1 / (1 + brightness)`` for quantisation noise)."""
+DEPTH_TOLERANCE = 0.06
+"""Largest relative depth step inside one region (plus 2 cm)."""
+_LOG1P = np.log1p(np.arange(256, dtype=np.float32))
+_BRIGHTNESS = np.arange(766) / 765.0
+_BY_SUM = np.stack(
+    [_BRIGHTNESS, np.log(_BRIGHTNESS + 0.01), CHROMA_TOLERANCE + 1.0 / (255.0 * _BRIGHTNESS + 1.0)], axis=1
+).astype(np.float32)
+"""Per channel sum ``0..765``: brightness in [0, 1], log-brightness, chromaticity tolerance of a pixel."""
+
+
+@dataclass(frozen=True)
+class NetConfig:
+    """Architecture hyper-parameters (stored beside the weights as plain types).
+
+    :param num_labels: output classes.
+    :param hidden: width of the region embeddings.
+    :param rounds: message-passing rounds between adjacent regions.
+    """
+
+    num_labels: int
+    hidden: int = 256
+    rounds: int = 2
+
+    def to_dict(self) -> dict[str, object]:
+        """Plain-type form for the weights file."""
+        return asdict(self)
+
+    @classmethod
+    def from_dict(cls, data: dict[str, object]) -> NetConfig:
+        """Inverse of :meth:`to_dict`.
+
+        :raises ValueError: if a field is missing or malformed.
+        """
+        try:
+            config = cls(int(data["num_labels"]), int(data["hidden"]), int(data["rounds"]))  # type: ignore[call-overload]
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ValueError(f"architecture metadata is malformed: {exc!r}") from None
+        if min(config.num_labels, config.hidden) <= 0 or config.rounds < 0:
+            raise ValueError(f"architecture metadata is malformed: {data!r}")
+        return config
+
+
+@dataclass(frozen=True)
+class RegionGraph:
+    """Regions of a batch of frames and their adjacency.
+
+    ``regions`` ``(N, H, W)`` int64 holds batch-wide region ids (frame ``k``'s ids follow
+    frame ``k - 1``'s); ``features`` ``(R, NUM_FEATURES)`` float32; ``edges`` ``(E, 2)``
+    int64 ``(region, neighbour)`` pairs; ``weights`` ``(E, NUM_RELATIONS)`` float32, each
+    relation's weights summing to 1 over a region's neighbours (or 0 where it has none).
+    """
+
+    regions: np.ndarray
+    features: np.ndarray
+    edges: np.ndarray
+    weights: np.ndarray
+
+    @property
+    def num_regions(self) -> int:
+        """``R``."""
+        return len(self.features)
+
+
+class RegionNet(nn.Module):
+    """Per-region logits from region descriptors and their adjacency (see module docstring)."""
+
+    def __init__(self, config: NetConfig) -> None:
+        super().__init__()
+        self.config = config
+        h = config.hidden
+        self.register_buffer("feature_mean", torch.zeros(NUM_FEATURES))
+        self.register_buffer("feature_std", torch.ones(NUM_FEATURES))
+        self.embed = nn.Sequential(nn.Linear(NUM_FEATURES, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+        self.mix = nn.ModuleList(nn.Linear((1 + NUM_RELATIONS) * h, h) for _ in range(config.rounds))
+        self.classifier = nn.Linear(h, config.num_labels)
+
+    def set_normalisation(self, features: np.ndarray) -> None:
+        """Standardise inputs with the mean and spread of training ``features`` ``(R, NUM_FEATURES)``."""
+        x = torch.as_tensor(features, dtype=torch.float32)
+        self.feature_mean.copy_(x.mean(dim=0))
+        self.feature_std.copy_(x.std(dim=0).clamp_min(1e-4))
+
+    def forward(self, features: torch.Tensor, edges: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
+        """Logits ``(R, num_labels)`` for :class:`RegionGraph` arrays as tensors."""
+        e = self.embed((features - self.feature_mean) / self.feature_std)
+        src, dst = edges[:, 0], edges[:, 1]
+        r, h = e.shape
+        for layer in self.mix:
+            sent = (e[dst].unsqueeze(1) * weights.unsqueeze(2)).reshape(-1, NUM_RELATIONS * h)
+            messages = e.new_zeros(r, NUM_RELATIONS * h).index_add_(0, src, sent)
+            e = e + torch.relu(layer(torch.cat([e, messages], dim=1)))
+        return self.classifier(e)
+
+    @torch.inference_mode()
+    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8 and ``depth`` ``(N, H, W)`` metres."""
+        graph = region_graph(rgb, depth)
+        logits = self(torch.from_numpy(graph.features), torch.from_numpy(graph.edges), torch.from_numpy(graph.weights))
+        labels = logits.argmax(dim=1).to(torch.int16).numpy()
+        return labels[graph.regions]
+
+
+def region_graph(rgb: np.ndarray, depth: np.ndarray) -> RegionGraph:
+    """Regions, descriptors and adjacency of a batch of frames.
+
+    Descriptors of a region (pixels ``p``, depth ``d`` in metres, focal length ``f`` pixels):
+    ``log |p|``; mean, min and max ``d``; log metric width, height (bounding box times mean
+    ``d / f``) and area (``sum (d / f)^2``); mean RGB in [0, 1]; mean log-chromaticity (3);
+    mean and spread of log-brightness and the brightest pixel; top and bottom row, distance
+    to the nearer side and width (fractions of the frame); mean row; whether it touches the
+    frame border; log fill ratio of its bounding box; log aspect ratio; mean, min and max
+    camera-frame height (``-row offset / f * d``) and the log of its extent; mean
+    brightness step between horizontal and between vertical neighbours (texture).
+    """
+    rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
+    depth = np.ascontiguousarray(depth, dtype=np.float32)
+    n, h, w, _ = rgb.shape
+    focal = 0.5 * w / math.tan(math.radians(FIELD_OF_VIEW_DEG) / 2)
+    regions = np.empty((n, h, w), dtype=np.int64)
+    features, edges, weights = [], [], []
+    offset = 0
+    for k in range(n):
+        terms = _pixel_terms(rgb[k], _LOG1P, _BY_SUM)
+        count = _find_regions(terms, depth[k], regions[k])
+        f, pairs = _describe(rgb[k], terms, depth[k], regions[k], count, focal)
+        e, wt = _adjacency(pairs, count)
+        features.append(f)
+        edges.append(e + offset)
+        weights.append(wt)
+        regions[k] += offset
+        offset += count
+    return RegionGraph(regions, np.concatenate(features), np.concatenate(edges), np.concatenate(weights))
+
+
+def _adjacency(pairs: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
+    """Unique ``(region, neighbour)`` edges and their per-relation weights from boundary pixel pairs."""
+    if len(pairs) == 0:
+        return np.zeros((0, 2), dtype=np.int64), np.zeros((0, NUM_RELATIONS), dtype=np.float32)
+    keys, inverse = np.unique(pairs[:, 0] * count + pairs[:, 1], return_inverse=True)
+    kind = pairs[:, 2]
+    counts = np.stack(
+        [np.bincount(inverse, weights=(kind == k) | (k == 0), minlength=len(keys)) for k in range(NUM_RELATIONS)],
+        axis=1,
+    )
+    src = keys // count
+    totals = np.stack([np.bincount(src, weights=counts[:, k], minlength=count) for k in range(NUM_RELATIONS)], axis=1)
+    weights = counts / np.maximum(totals[src], 1.0)
+    return np.stack([src, keys % count], axis=1), weights.astype(np.float32)
+
+
+@numba.njit(cache=True, nogil=True)
+def _root(parent: np.ndarray, i: int) -> int:  # pragma: no cover - compiled
+    while parent[i] != i:
+        parent[i] = parent[parent[i]]
+        i = parent[i]
+    return i
+
+
+@numba.njit(cache=True, nogil=True)
+def _pixel_terms(rgb: np.ndarray, log1p: np.ndarray, by_sum: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """Per pixel: log-chromaticity (3), then :data:`_BY_SUM` of its channel sum (3)."""
+    h, w, _ = rgb.shape
+    out = np.empty((h, w, 6), dtype=np.float32)
+    for y in range(h):
+        for x in range(w):
+            r, g, b = rgb[y, x, 0], rgb[y, x, 1], rgb[y, x, 2]
+            mean_log = (log1p[r] + log1p[g] + log1p[b]) / np.float32(3.0)
+            out[y, x, 0] = log1p[r] - mean_log
+            out[y, x, 1] = log1p[g] - mean_log
+            out[y, x, 2] = log1p[b] - mean_log
+            total = np.int64(r) + np.int64(g) + np.int64(b)
+            out[y, x, 3] = by_sum[total, 0]
+            out[y, x, 4] = by_sum[total, 1]
+            out[y, x, 5] = by_sum[total, 2]
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _same_region(terms: np.ndarray, depth: np.ndarray, y: int, x: int, v: int, u: int) -> bool:  # pragma: no cover
+    tol = max(terms[y, x, 5], terms[v, u, 5])
+    for c in range(3):
+        if abs(terms[y, x, c] - terms[v, u, c]) > tol:
+            return False
+    d1, d2 = depth[y, x], depth[v, u]
+    return abs(d1 - d2) <= DEPTH_TOLERANCE * min(d1, d2) + 0.02
+
+
+@numba.njit(cache=True, nogil=True)
+def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover - compiled
+    """Union-find over 4-neighbours; writes compact region ids ``0..count-1`` into ``out`` ``(H, W)``."""
+    h, w = depth.shape
+    parent = np.arange(h * w)
+    for y in range(h):
+        for x in range(w):
+            i = y * w + x
+            if x + 1 < w and _same_region(terms, depth, y, x, y, x + 1):
+                a, b = _root(parent, i), _root(parent, i + 1)
+                parent[max(a, b)] = min(a, b)
+            if y + 1 < h and _same_region(terms, depth, y, x, y + 1, x):
+                a, b = _root(parent, i), _root(parent, i + w)
+                parent[max(a, b)] = min(a, b)
+    compact = np.full(h * w, -1, dtype=np.int64)
+    count = 0
+    for i in range(h * w):
+        r = _root(parent, i)
+        if compact[r] < 0:
+            compact[r] = count
+            count += 1
+        out[i // w, i % w] = compact[r]
+    return count
+
+
+@numba.njit(cache=True, nogil=True)
+def _describe(
+    rgb: np.ndarray, terms: np.ndarray, depth: np.ndarray, regions: np.ndarray, count: int, focal: float
+) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """Region descriptors ``(count, NUM_FEATURES)`` and boundary pairs ``(P, 3)`` (region, neighbour, relation)."""
+    h, w = depth.shape
+    acc = np.zeros((count, 16))
+    n = np.zeros(count)
+    lo = np.full((count, 4), np.inf)  # row, column, depth, camera height
+    hi = np.full((count, 5), -np.inf)  # the same, then brightness
+    pairs = np.empty((4 * h * w, 3), dtype=np.int64)
+    n_pairs = 0
+    for y in range(h):
+        for x in range(w):
+            r = regions[y, x]
+            d = np.float64(depth[y, x])
+            lb = np.float64(terms[y, x, 4])
+            yc = -(y + 0.5 - h / 2) / focal * d
+            n[r] += 1
+            lo[r, 0], hi[r, 0] = min(lo[r, 0], y), max(hi[r, 0], y)
+            lo[r, 1], hi[r, 1] = min(lo[r, 1], x), max(hi[r, 1], x)
+            lo[r, 2], hi[r, 2] = min(lo[r, 2], d), max(hi[r, 2], d)
+            lo[r, 3], hi[r, 3] = min(lo[r, 3], yc), max(hi[r, 3], yc)
+            hi[r, 4] = max(hi[r, 4], terms[y, x, 3])
+            acc[r, 0] += d
+            acc[r, 1] += (d / focal) ** 2
+            for c in range(3):
+                acc[r, 2 + c] += rgb[y, x, c] / 255.0
+                acc[r, 5 + c] += terms[y, x, c]
+            acc[r, 8] += lb
+            acc[r, 9] += lb * lb
+            acc[r, 10] += y
+            acc[r, 11] += yc
+            if x + 1 < w:
+                s = regions[y, x + 1]
+                if s == r:
+                    acc[r, 12] += abs(lb - terms[y, x + 1, 4])
+                    acc[r, 13] += 1
+                else:
+                    pairs[n_pairs] = (r, s, 0)
+                    pairs[n_pairs + 1] = (s, r, 0)
+                    n_pairs += 2
+            if y + 1 < h:
+                s = regions[y + 1, x]
+                if s == r:
+                    acc[r, 14] += abs(lb - terms[y + 1, x, 4])
+                    acc[r, 15] += 1
+                else:
+                    pairs[n_pairs] = (r, s, 1)  # s lies below r
+                    pairs[n_pairs + 1] = (s, r, 2)  # r lies above s
+                    n_pairs += 2
+    out = np.zeros((count, NUM_FEATURES), dtype=np.float32)
+    for r in range(count):
+        m = n[r]
+        md = acc[r, 0] / m
+        bw, bh = hi[r, 1] - lo[r, 1] + 1, hi[r, 0] - lo[r, 0] + 1
+        mb = acc[r, 8] / m
+        out[r, 0] = math.log(m)
+        out[r, 1], out[r, 2], out[r, 3] = md, lo[r, 2], hi[r, 2]
+        out[r, 4] = math.log(bw * md / focal)
+        out[r, 5] = math.log(bh * md / focal)
+        out[r, 6] = math.log(acc[r, 1])
+        for c in range(6):
+            out[r, 7 + c] = acc[r, 2 + c] / m
+        out[r, 13] = mb
+        out[r, 14] = math.sqrt(max(acc[r, 9] / m - mb * mb, 0.0))
+        out[r, 15] = hi[r, 4]
+        out[r, 16], out[r, 17] = lo[r, 0] / h, hi[r, 0] / h
+        out[r, 18] = min(lo[r, 1], w - 1 - hi[r, 1]) / w
+        out[r, 19] = bw / w
+        out[r, 20] = acc[r, 10] / m / h
+        out[r, 21] = 1.0 if lo[r, 0] == 0 or lo[r, 1] == 0 or hi[r, 1] == w - 1 or hi[r, 0] == h - 1 else 0.0
+        out[r, 22] = math.log(m / (bw * bh))
+        out[r, 23] = math.log(bw / bh)
+        out[r, 24], out[r, 25], out[r, 26] = acc[r, 11] / m, lo[r, 3], hi[r, 3]
+        out[r, 27] = acc[r, 12] / max(acc[r, 13], 1.0)
+        out[r, 28] = acc[r, 14] / max(acc[r, 15], 1.0)
+        out[r, 29] = math.log(hi[r, 3] - lo[r, 3] + 0.01)
+    return out, pairs[:n_pairs]
+
+
+WEIGHTS_FORMAT = "sb3_mavsn.regionnet/1"
+"""Tag stored in every weights file; a file without it is rejected."""
+
+
+def save_weights(path: str | os.PathLike[str], net: RegionNet, meta: dict[str, object]) -> None:
+    """Write ``net`` atomically as ``{"format", "config", "meta", "state_dict"}`` (plain tensors and types).
+
+    The file loads with ``torch.load(path, weights_only=True)``.
+    """
+    payload = {
+        "format": WEIGHTS_FORMAT,
+        "config": net.config.to_dict(),
+        "meta": dict(meta),
+        "state_dict": {k: v.detach().cpu().clone() for k, v in net.state_dict().items()},
+    }
+    buffer = io.BytesIO()
+    torch.save(payload, buffer)
+    atomic_write_bytes(path, buffer.getvalue())
+
+
+def load_weights(path: str | os.PathLike[str]) -> tuple[RegionNet, dict[str, object]]:
+    """The network (eval mode) and metadata stored at ``path``.
+
+    :raises ValueError: if the file is missing, unreadable, not a weights file of this format,
+        or its tensors do not fit the stored architecture.
+    """
+    path = os.fspath(path)
+    if not os.path.isfile(path):
+        raise ValueError(f"segmenter weights file {path!r} does not exist")
+    try:
+        payload = torch.load(path, map_location="cpu", weights_only=True)
+    except Exception as exc:  # torch raises many types for a damaged file
+        raise ValueError(f"segmenter weights file {path!r} is corrupted or not a torch file: {exc}") from None
+    if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
+        raise ValueError(f"segmenter weights file {path!r} is not a {WEIGHTS_FORMAT!r} weights file")
+    config = NetConfig.from_dict(payload.get("config") or {})
+    net = RegionNet(config)
+    try:
+        net.load_state_dict(payload["state_dict"])
+    except (KeyError, RuntimeError, TypeError) as exc:
+        raise ValueError(f"segmenter weights file {path!r} does not match its architecture: {exc}") from None
+    meta = payload.get("meta")
+    return net.eval(), dict(meta) if isinstance(meta, dict) else {}

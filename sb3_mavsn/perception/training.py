@@ -1,0 +1,211 @@
+"""Training and scoring the learned segmenter on frames rendered in the scene families.
+
+Frames come from :func:`~sb3_mavsn.perception.frames.sample_frames` over the TRAINING scenes
+of both families. Each frame is reduced at once to its region graph
+(:func:`~sb3_mavsn.perception.network.region_graph`) and each region to its ground-truth
+majority label and pixel count, so even tens of thousands of frames take little memory.
+
+The loss is a cross-entropy per region weighted by ``area * s_c``, ``s_c = sqrt(f_ref / f_c)``
+for a label of training-set pixel frequency ``f_c``: a label's weight grows like
+``sqrt(f_c)`` rather than ``f_c``, so small objects (which count as much as walls in mIoU)
+are not drowned out, while big regions still weigh more than specks.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch.nn import functional as F  # noqa: N812 - the universal torch spelling
+from tqdm import tqdm
+
+from sb3_mavsn.perception.frames import sample_frames
+from sb3_mavsn.perception.network import NetConfig, RegionNet, region_graph
+from sb3_mavsn.perception.scores import confusion
+from sb3_mavsn.scenes.families import FAMILIES, family_spec
+from sb3_mavsn.scenes.labels import NUM_LABELS
+
+FRAMES_PER_SCENE_CHUNK = 8
+"""Frames rendered per scene in one pass before they are reduced to regions."""
+
+
+@dataclass(frozen=True)
+class GraphSet:
+    """Region graphs of many frames, concatenated.
+
+    ``features`` ``(R, F)``, ``labels`` ``(R,)`` majority labels, ``areas`` ``(R,)`` pixel
+    counts; ``edges`` ``(E, 2)`` global region ids and ``weights`` ``(E, K)``; frame ``k``
+    owns regions ``region_start[k]:region_start[k + 1]`` and edges ``edge_start[k]:edge_start[k + 1]``.
+    """
+
+    features: np.ndarray
+    labels: np.ndarray
+    areas: np.ndarray
+    edges: np.ndarray
+    weights: np.ndarray
+    region_start: np.ndarray
+    edge_start: np.ndarray
+
+    @property
+    def num_frames(self) -> int:
+        """Frames in the set."""
+        return len(self.region_start) - 1
+
+    def batch(self, frames: np.ndarray) -> tuple[torch.Tensor, ...]:
+        """``features, edges, weights, labels, areas`` of ``frames`` with batch-local region ids."""
+        r0, r1 = self.region_start[frames], self.region_start[frames + 1]
+        e0, e1 = self.edge_start[frames], self.edge_start[frames + 1]
+        regions = np.concatenate([np.arange(a, b) for a, b in zip(r0, r1, strict=True)])
+        edge_ids = np.concatenate([np.arange(a, b) for a, b in zip(e0, e1, strict=True)])
+        local_start = np.concatenate([[0], np.cumsum(r1 - r0)[:-1]])
+        shift = np.repeat(local_start - r0, e1 - e0)
+        edges = self.edges[edge_ids] + shift[:, None]
+        return (
+            torch.from_numpy(self.features[regions]),
+            torch.from_numpy(edges),
+            torch.from_numpy(self.weights[edge_ids]),
+            torch.from_numpy(self.labels[regions]),
+            torch.from_numpy(self.areas[regions]),
+        )
+
+
+def gather_graphs(
+    count: int, split: str = "train", seed: int = 0, resolution: int = 128, progress: bool = False
+) -> GraphSet:
+    """Region graphs of ``count`` frames of ``split`` scenes, half from each family.
+
+    :raises ValueError: if ``count`` is below the number of families, or for a bad split.
+    """
+    if count < len(FAMILIES):
+        raise ValueError(f"frames is {count!r}; expected at least {len(FAMILIES)} (one per family)")
+    parts: list[tuple[np.ndarray, ...]] = []
+    bar = tqdm(total=count, desc="render frames", unit="frame", disable=not progress)
+    for k, family in enumerate(sorted(FAMILIES)):
+        share = count // len(FAMILIES) + int(k < count % len(FAMILIES))
+        chunk = FRAMES_PER_SCENE_CHUNK * len(family_spec(family).split(split))
+        for c, start in enumerate(range(0, share, chunk)):
+            m = min(chunk, share - start)
+            frames = sample_frames(family, split, m, seed=seed * 1_000_003 + k * 10_007 + c, resolution=resolution)
+            graph = region_graph(frames.rgb, frames.depth)
+            votes = np.bincount(
+                graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
+            ).reshape(graph.num_regions, NUM_LABELS)
+            frame_of_region = graph.regions[:, 0, 0]  # each frame's first id
+            parts.append(
+                (
+                    graph.features,
+                    votes.argmax(axis=1),
+                    votes.sum(axis=1).astype(np.float32),
+                    graph.edges,
+                    graph.weights,
+                    np.diff(np.append(frame_of_region, graph.num_regions)),
+                    np.bincount(np.searchsorted(frame_of_region, graph.edges[:, 0], side="right") - 1, minlength=m),
+                )
+            )
+            bar.update(m)
+    bar.close()
+    region_counts = np.concatenate([p[5] for p in parts])
+    edge_counts = np.concatenate([p[6] for p in parts])
+    offsets = np.repeat(np.cumsum([0] + [len(p[0]) for p in parts[:-1]]), [len(p[3]) for p in parts])
+    return GraphSet(
+        features=np.concatenate([p[0] for p in parts]),
+        labels=np.concatenate([p[1] for p in parts]),
+        areas=np.concatenate([p[2] for p in parts]),
+        edges=np.concatenate([p[3] for p in parts]) + offsets[:, None],
+        weights=np.concatenate([p[4] for p in parts]),
+        region_start=np.concatenate([[0], np.cumsum(region_counts)]),
+        edge_start=np.concatenate([[0], np.cumsum(edge_counts)]),
+    )
+
+
+def label_scales(labels: np.ndarray, areas: np.ndarray, fraction: float = 0.25) -> np.ndarray:
+    """Per-label ``s_c = sqrt(f_ref / f_c)`` from pixel frequencies ``f_c``; labels without pixels get 0.
+
+    ``f_ref`` is the frequency at which ``sum_c f_c min(1, s_c) = fraction`` (a scale-free
+    anchor: labels rarer than ``f_ref`` get ``s_c > 1``).
+    """
+    freq = np.bincount(labels, weights=areas, minlength=NUM_LABELS)
+    freq /= freq.sum()
+    present = freq > 0
+    lo, hi = 1e-12, 1.0
+    for _ in range(60):  # bisection on log f_ref; the kept share rises with f_ref
+        mid = math.sqrt(lo * hi)
+        kept = float(np.sum(freq[present] * np.minimum(1.0, np.sqrt(mid / freq[present]))))
+        lo, hi = (mid, hi) if kept < fraction else (lo, mid)
+    scales = np.zeros(NUM_LABELS)
+    scales[present] = np.sqrt(hi / freq[present])
+    return scales
+
+
+def train_regionnet(
+    data: GraphSet,
+    config: NetConfig,
+    epochs: int,
+    batch_frames: int = 64,
+    lr: float = 2e-3,
+    seed: int = 0,
+    progress: bool = True,
+) -> tuple[RegionNet, dict[str, object]]:
+    """Train a :class:`RegionNet` from scratch on ``data``; returns it (eval mode) and a summary.
+
+    AdamW with a one-cycle learning-rate schedule over batches of ``batch_frames`` whole
+    frames (message passing needs a frame's regions together).
+
+    :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``.
+    """
+    for name, value in (("epochs", epochs), ("batch_frames", batch_frames)):
+        if value <= 0:
+            raise ValueError(f"{name} is {value!r}; expected a positive integer")
+    torch.manual_seed(seed)
+    rng = np.random.default_rng(seed)
+    net = RegionNet(config)
+    net.set_normalisation(data.features)
+    scales = torch.as_tensor(label_scales(data.labels, data.areas), dtype=torch.float32)
+    steps_per_epoch = -(-data.num_frames // batch_frames)
+    steps = epochs * steps_per_epoch
+    opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
+    schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    net.train()
+    start = time.perf_counter()
+    bar = tqdm(total=steps, desc="train segmenter", unit="step", disable=not progress)
+    running = float("nan")
+    for _ in range(epochs):
+        order = rng.permutation(data.num_frames)
+        for b in range(steps_per_epoch):
+            features, edges, weights, labels, areas = data.batch(order[b * batch_frames : (b + 1) * batch_frames])
+            w = areas * scales[labels]
+            loss = (F.cross_entropy(net(features, edges, weights), labels, reduction="none") * w).sum() / w.sum()
+            opt.zero_grad(set_to_none=True)
+            loss.backward()
+            opt.step()
+            schedule.step()
+            running = loss.item() if math.isnan(running) else 0.98 * running + 0.02 * loss.item()
+            bar.set_postfix(loss=f"{running:.3f}", refresh=False)
+            bar.update()
+    bar.close()
+    net.eval()
+    summary: dict[str, object] = {
+        "frames": data.num_frames,
+        "regions": len(data.labels),
+        "epochs": epochs,
+        "steps": steps,
+        "batch_frames": batch_frames,
+        "lr": lr,
+        "seed": seed,
+        "final_loss": round(running, 4),
+        "train_seconds": round(time.perf_counter() - start, 1),
+    }
+    return net, summary
+
+
+def test_confusion(
+    segment: Callable[[np.ndarray, np.ndarray], np.ndarray], family: str, frames: int, seed: int = 1
+) -> np.ndarray:
+    """Confusion matrix of ``segment(rgb, depth) -> labels`` on ``frames`` frames of ``family``'s TEST scenes."""
+    test = sample_frames(family, "test", frames, seed=seed)
+    predicted = np.concatenate([segment(test.rgb[i : i + 32], test.depth[i : i + 32]) for i in range(0, frames, 32)])
+    return confusion(test.semantic, predicted, NUM_LABELS)

@@ -1,0 +1,136 @@
+"""Segmenters: the oracle, the shipped learned segmenter, its training CLI and its input checks."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from sb3_mavsn.perception.__main__ import main
+from sb3_mavsn.perception.frames import Frames, sample_frames
+from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
+from sb3_mavsn.perception.network import WEIGHTS_FORMAT, region_graph
+from sb3_mavsn.perception.scores import confusion, mean_iou
+from sb3_mavsn.perception.segmenters import (
+    DEFAULT_WEIGHTS,
+    LearnedSegmenter,
+    OracleSegmenter,
+    make_segmenter,
+)
+from sb3_mavsn.scenes.families import load_scene
+from sb3_mavsn.scenes.labels import NUM_LABELS
+from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
+from sb3_mavsn.sim.render import Renderer, View
+
+
+@pytest.fixture(scope="module")
+def view() -> View:
+    scene = load_scene("rooms", 25)  # a test kitchen
+    gx, gz = np.nonzero(reachable_mask(scene))
+    x, z = grid_to_world(scene.bounds, gx[len(gx) // 2], gz[len(gz) // 2])
+    return Renderer(scene, 128, 128).render(float(x), float(z), 90, 30)
+
+
+@pytest.fixture(scope="module")
+def test_frames() -> dict[str, Frames]:
+    return {family: sample_frames(family, "test", 6, seed=11) for family in ("rooms", "apartments")}
+
+
+def test_oracle_returns_a_copy_of_the_renderer_labels(view: View) -> None:
+    oracle = make_segmenter("oracle")
+    assert isinstance(oracle, OracleSegmenter) and not oracle.needs_rgb
+    labels = oracle.segment(view)
+    assert labels.dtype == np.int16 and np.array_equal(labels, view.semantic)
+    labels[0, 0] += 1
+    assert not np.array_equal(labels, view.semantic)
+    assert np.array_equal(oracle.segment_views([view, view]), np.stack([view.semantic] * 2))
+
+
+def test_shipped_weights_load_as_plain_tensors_and_segment_a_frame(view: View) -> None:
+    payload = torch.load(DEFAULT_WEIGHTS, weights_only=True)
+    assert payload["format"] == WEIGHTS_FORMAT
+    assert payload["meta"]["num_labels"] == NUM_LABELS and payload["meta"]["resolution"] == 128
+    assert DEFAULT_WEIGHTS.stat().st_size <= 10_000_000
+    seg = make_segmenter("learned")
+    assert isinstance(seg, LearnedSegmenter) and seg.needs_rgb
+    labels = seg.segment(view)
+    assert labels.shape == (128, 128) and labels.dtype == np.int16
+    assert labels.min() >= 0 and labels.max() < NUM_LABELS
+    assert np.array_equal(seg.segment_views([view, view]), np.stack([labels, labels]))
+
+
+@pytest.mark.parametrize("family", ["rooms", "apartments"])
+def test_learned_beats_nearest_colour_by_a_wide_margin(family: str, test_frames: dict[str, Frames]) -> None:
+    frames = test_frames[family]
+    # The baseline is fitted on the very frames it is scored on: a generous reference.
+    colour = NearestColourSegmenter.fit(frames).predict(frames.rgb)
+    learned = LearnedSegmenter.from_file().segment_arrays(frames.rgb, frames.depth)
+    baseline = mean_iou(confusion(frames.semantic, colour, NUM_LABELS))
+    score = mean_iou(confusion(frames.semantic, learned, NUM_LABELS))
+    assert score > baseline + 0.25, (score, baseline)
+
+
+def test_regions_partition_the_frame(test_frames: dict[str, Frames]) -> None:
+    frames = test_frames["rooms"]
+    graph = region_graph(frames.rgb[:2], frames.depth[:2])
+    assert graph.regions.shape == (2, 128, 128)
+    assert np.array_equal(np.unique(graph.regions), np.arange(graph.num_regions))
+    assert graph.regions[0].max() < graph.regions[1].min()  # frames own disjoint id ranges
+    assert graph.features.shape[0] == graph.num_regions and np.isfinite(graph.features).all()
+    assert (graph.edges[:, 0] != graph.edges[:, 1]).all()
+
+
+def test_train_cli_writes_a_loadable_weights_file(tmp_path, view: View) -> None:
+    out = tmp_path / "tiny.pt"
+    assert main(["train", "--frames", "8", "--epochs", "1", "--hidden", "16", "--out", str(out)]) == 0
+    payload = torch.load(out, weights_only=True)
+    assert payload["meta"]["frames"] == 8 and payload["meta"]["epochs"] == 1
+    assert LearnedSegmenter.from_file(out).segment(view).shape == (128, 128)
+    assert not list(tmp_path.glob(".tmp-*"))  # written atomically, nothing left behind
+
+
+def test_bad_weights_files_raise_value_errors_naming_them(tmp_path) -> None:
+    missing = tmp_path / "missing.pt"
+    with pytest.raises(ValueError, match=r"missing\.pt"):
+        LearnedSegmenter.from_file(missing)
+    corrupted = tmp_path / "corrupted.pt"
+    corrupted.write_bytes(DEFAULT_WEIGHTS.read_bytes()[:1000])
+    with pytest.raises(ValueError, match=r"corrupted\.pt.*corrupted"):
+        make_segmenter("learned", corrupted)
+    foreign = tmp_path / "foreign.pt"
+    torch.save({"weights": torch.zeros(3)}, foreign)
+    with pytest.raises(ValueError, match=r"foreign\.pt"):
+        LearnedSegmenter.from_file(foreign)
+    mismatched = tmp_path / "mismatched.pt"
+    payload = torch.load(DEFAULT_WEIGHTS, weights_only=True)
+    payload["config"]["hidden"] += 1
+    torch.save(payload, mismatched)
+    with pytest.raises(ValueError, match="does not match"):
+        LearnedSegmenter.from_file(mismatched)
+
+
+def test_eval_cli_turns_a_bad_weights_file_into_exit_code_2(tmp_path, capsys) -> None:
+    from sb3_mavsn.cli import run_cli
+
+    bad = tmp_path / "bad.pt"
+    bad.write_bytes(b"not a torch file")
+    assert run_cli(main, ["eval", "--weights", str(bad), "--frames", "2"]) == 2
+    assert "bad.pt" in capsys.readouterr().err
+
+
+def test_wrong_shaped_inputs_raise_value_errors_naming_them(view: View) -> None:
+    seg = LearnedSegmenter.from_file()
+    with pytest.raises(ValueError, match="rgb"):
+        seg.segment_arrays(view.rgb, view.depth)  # missing batch axis
+    with pytest.raises(ValueError, match="rgb"):
+        seg.segment_arrays(view.rgb[None].astype(np.float32), view.depth[None])
+    with pytest.raises(ValueError, match="depth"):
+        seg.segment_arrays(view.rgb[None], view.depth[None, :64])
+    no_colour = View(rgb=None, depth=view.depth, semantic=view.semantic, instance=view.instance)
+    with pytest.raises(ValueError, match="rgb"):
+        seg.segment(no_colour)
+
+
+def test_unknown_segmenter_name_raises() -> None:
+    with pytest.raises(ValueError, match="'maskrcnn'"):
+        make_segmenter("maskrcnn")
