@@ -71,6 +71,28 @@ class PolicyController:
         return int(action)
 
 
+def load_model(path: str) -> object:
+    """Load a PPO or A2C ``.zip`` saved by ``sb3_mavsn.train`` (only load files you trust).
+
+    :raises ValueError: for a missing file or one that neither algorithm can read.
+    """
+    import zipfile
+
+    from stable_baselines3 import A2C, PPO
+
+    if not os.path.isfile(path):
+        raise ValueError(f"model file {path!r} does not exist")
+    if not zipfile.is_zipfile(path):
+        raise ValueError(f"model file {path!r} is not an SB3 .zip (corrupted or another format)")
+    errors = []
+    for algo in (PPO, A2C):
+        try:
+            return algo.load(path, device="cpu")
+        except Exception as exc:
+            errors.append(f"{algo.__name__}: {type(exc).__name__}")
+    raise ValueError(f"model file {path!r} could not be loaded ({', '.join(errors)})")
+
+
 def run_episode(env: object, controller: Controller, task_index: int, seed: int) -> tuple[bool, int]:
     """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps)."""
     controller.reset(seed)
@@ -190,6 +212,7 @@ def _parse_options(pairs: Sequence[str]) -> dict[str, object]:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--controller", choices=sorted(CONTROLLERS), default="frontier", help="reference controller")
+    parser.add_argument("--model", default=None, help="a trained PPO/A2C .zip (instead of --controller)")
     parser.add_argument("--env", default="MAVSN-v0", help="registered id (default MAVSN-v0)")
     parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], help="numbers of agents N")
     parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
@@ -202,9 +225,21 @@ def main(argv: list[str] | None = None) -> int:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")
     options = _parse_options(args.set)
+    if args.model is not None:
+        model = load_model(args.model)
+        method = os.path.basename(args.model)
+
+        def factory(config: object) -> Controller:
+            return PolicyController(model)
+    else:
+        method = args.controller
+
+        def factory(config: object) -> Controller:
+            return make_controller(args.controller, config)  # type: ignore[arg-type]
+
     records = evaluate(
         args.env,
-        lambda config: make_controller(args.controller, config),
+        factory,
         args.agents,
         args.objects,
         args.episodes,
@@ -212,9 +247,9 @@ def main(argv: list[str] | None = None) -> int:
         **options,
     )
     summary = summarise(records, sorted(set(args.agents)))
-    print(markdown_table(summary, args.controller))
-    folder = args.out or os.path.join("runs", "eval", f"{args.controller}-{args.env}")
-    meta = {"env": args.env, "controller": args.controller, "seed": args.seed, "options": options}
+    print(markdown_table(summary, method))
+    folder = args.out or os.path.join("runs", "eval", f"{method}-{args.env}")
+    meta = {"env": args.env, "method": method, "model": args.model, "seed": args.seed, "options": options}
     write_results(folder, records, summary, meta)
     print(f"\nwrote {os.path.join(folder, 'results.csv')} and results.json")
     return 0

@@ -69,3 +69,28 @@ def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pyte
     assert run_cli(main, ["--episodes", "1", *argv]) == 2
     err = capsys.readouterr().err.strip()
     assert named in err and "\n" not in err
+
+
+def test_evaluate_a_saved_model(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import gymnasium
+    from stable_baselines3 import PPO
+
+    from sb3_mavsn.policies import MAVSNPolicy
+
+    path = tmp_path / "tiny.zip"
+    PPO(MAVSNPolicy, gymnasium.make("MAVSN-v0"), n_steps=8, batch_size=8, seed=0).save(path)
+    argv = ["--model", str(path), "--agents", "1", "--episodes", "1", "--out", str(tmp_path / "eval"), *FAST]
+    assert run_cli(main, [*argv, "max_steps=30"]) == 0
+    assert "| Known objects | tiny.zip |" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("content", [None, b"not a zip file"])
+def test_missing_or_corrupted_model_is_a_one_line_error(
+    tmp_path: Path, content: bytes | None, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "model.zip"
+    if content is not None:
+        path.write_bytes(content)
+    assert run_cli(main, ["--model", str(path), "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert str(path) in err and "\n" not in err
