@@ -1,12 +1,14 @@
 """``python -m sb3_mavsn.bench NAME [--json]``: print the project's throughput figures.
 
-Benchmarks run on one core (the process pins itself to a single CPU where the OS allows),
+Benchmarks run on one core (the process pins itself to a single CPU where the OS allows;
+``train`` uses every core),
 after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
 
 - ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
 - ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
   nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents, oracle and learned segmentation.
+- ``train``: PPO agent decisions/s end to end (3 agents x 2 copies, all cores).
 """
 
 from __future__ import annotations
@@ -53,7 +55,15 @@ def _env() -> dict:
     return env_benchmark()
 
 
-BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "perception": _perception, "env": _env}
+def _train() -> dict:
+    from sb3_mavsn.policies.benchmark import ppo_decisions_per_second
+
+    return {"ppo_agent_decisions_per_s": round(ppo_decisions_per_second(), 1)}
+
+
+BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "perception": _perception, "env": _env, "train": _train}
+ALL_CORES = {"train"}
+"""Benchmarks measured on every core (the issue asks for PPO on 2 cores)."""
 
 
 def pin_to_one_core() -> None:
@@ -71,7 +81,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     if args.name not in BENCHMARKS:
         raise ValueError(f"unknown benchmark {args.name!r}; expected one of {sorted(BENCHMARKS)}")
-    pin_to_one_core()
+    if args.name not in ALL_CORES:
+        pin_to_one_core()
     result = BENCHMARKS[args.name]()
     if args.json:
         print(json.dumps(result))

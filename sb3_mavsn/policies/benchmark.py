@@ -1,0 +1,21 @@
+"""Training throughput: agent decisions per second of PPO end to end (rollouts and updates)."""
+
+from __future__ import annotations
+
+import time
+
+import sb3_mavsn
+from sb3_mavsn.policies.policy import MAVSNPolicy
+
+
+def ppo_decisions_per_second(num_agents: int = 3, n_envs: int = 2, rollouts: int = 4, seed: int = 0) -> float:
+    """Decisions/s of ``PPO(MAVSNPolicy)`` on ``MAVSN-v0`` with the zoo config's rollout shape."""
+    from stable_baselines3 import PPO
+
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=num_agents, n_envs=n_envs, seed=seed)
+    model = PPO(MAVSNPolicy, vec, n_steps=64, batch_size=128, n_epochs=4, learning_rate=1e-4, seed=seed)
+    per_rollout = 64 * vec.num_envs
+    model.learn(per_rollout)  # warm-up: JIT compilation and scene generation
+    start = time.perf_counter()
+    model.learn(rollouts * per_rollout, reset_num_timesteps=False)
+    return rollouts * per_rollout / (time.perf_counter() - start)
