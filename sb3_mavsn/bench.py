@@ -29,7 +29,8 @@ def _sim() -> dict:
 
 
 def _perception() -> dict:
-    from sb3_mavsn.comm.autoencoder import autoencoder_iou, compression_ratio
+    from sb3_mavsn.comm.autoencoder import compression_ratio
+    from sb3_mavsn.comm.training import autoencoder_iou
     from sb3_mavsn.mapping.benchmark import map_occupied_iou, mapping_ms
     from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
     from sb3_mavsn.perception.segmenters import learned_miou, segmenter_ms

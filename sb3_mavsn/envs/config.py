@@ -49,8 +49,11 @@ class EnvConfig:
         ``"central"`` (every agent sees the merged map of all) or ``"none"``.
     :param prior: use the scene-prior graph for the key-object map and the reward.
     :param segmentation: ``"oracle"`` (renderer labels) or ``"learned"`` (shipped network).
-    :param codec: message codec of ``sharing="comm"``: the shipped ``"autoencoder"`` or the
-        lossless ``"raw"`` map.
+    :param codec: message codec of ``sharing="comm"``: the lossless ``"raw"`` map (default)
+        or the shipped ``"autoencoder"`` (2,880-byte messages instead of the 2-4 MB map). Raw is
+        the default for now because the shipped autoencoder reconstructs the explored layer
+        but hardly any class cells (test IoU 0.58 overall, see its model card) and costs
+        about 10 ms per message on a CPU; bytes are counted either way.
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
     :param macro_steps: d, the most primitive steps per sub-goal.
@@ -73,7 +76,7 @@ class EnvConfig:
     sharing: str = "comm"
     prior: bool = True
     segmentation: str = "oracle"
-    codec: str = "autoencoder"
+    codec: str = "raw"
     resolution: int = 128
     max_steps: int = 500
     macro_steps: int = 10

@@ -56,22 +56,21 @@ def test_parallel_seed(num_agents: int) -> None:
     parallel_seed_test(lambda: make(num_agents, max_steps=40), num_cycles=20)
 
 
-@pytest.mark.skipif(not AUTOENCODER.is_file(), reason="the learned autoencoder weights are not shipped yet")
-def test_parallel_api_with_the_default_codec() -> None:
-    env = sb3_mavsn.parallel_env(ENV_ID, num_agents=3, max_steps=60)
-    assert env.config.codec == "autoencoder"
+def test_parallel_api_with_the_autoencoder_codec() -> None:
+    assert AUTOENCODER.is_file()
+    env = sb3_mavsn.parallel_env(ENV_ID, num_agents=3, max_steps=60, codec="autoencoder")
     parallel_api_test(env, num_cycles=10)
 
 
-def test_the_default_codec_fails_at_construction_or_works() -> None:
-    try:
-        env = sb3_mavsn.parallel_env(ENV_ID, num_agents=3, action_mode="primitive")
-    except ValueError:
-        return  # failing fast is fine
+def test_the_autoencoder_codec_runs_through_communication_rounds() -> None:
+    env = sb3_mavsn.parallel_env(ENV_ID, num_agents=3, action_mode="primitive", codec="autoencoder")
+    sent = 0
     for seed in range(3):
         env.reset(seed=seed)
         for _ in range(4):
-            step_all(env, A.ROTATE_RIGHT, A.ROTATE_RIGHT, A.MOVE_AHEAD)
+            _, _, _, _, infos = step_all(env, A.ROTATE_RIGHT, A.ROTATE_RIGHT, A.MOVE_AHEAD)
+            sent += sum(info["bytes_sent"] for info in infos.values())
+    assert sent > 0
 
 
 def test_reset_seed_picks_the_task_and_task_index_overrides_it() -> None:
