@@ -53,6 +53,7 @@ from torch.nn import functional as F  # noqa: N812 - the universal torch spellin
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED
+from sb3_mavsn.weights_io import load_payload
 
 FRAME_SHAPE = (240, 192)
 """Cells ``(L, W)`` the encoder sees: 12 x 9.6 m, the largest scene of both families."""
@@ -370,14 +371,7 @@ def load_weights(path: str | os.PathLike[str]) -> tuple[MapAutoencoder, tuple[fl
         not fit its architecture.
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ValueError(f"autoencoder weights file {path!r} does not exist")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for a damaged file
-        raise ValueError(f"autoencoder weights file {path!r} is corrupted or not a torch file: {exc}") from None
-    if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
-        raise ValueError(f"autoencoder weights file {path!r} is not a {WEIGHTS_FORMAT!r} weights file")
+    payload = load_payload(path, "autoencoder", WEIGHTS_FORMAT)
     try:
         model = MapAutoencoder(CodecConfig.from_dict(payload.get("config")))
         state = {k: v.float() for k, v in payload["state_dict"].items()}

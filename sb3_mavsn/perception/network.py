@@ -34,6 +34,7 @@ from torch import nn
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.sim.render import FIELD_OF_VIEW_DEG
+from sb3_mavsn.weights_io import load_payload
 
 NUM_FEATURES = 30
 """Descriptors per region (see :func:`region_graph`)."""
@@ -361,14 +362,7 @@ def load_weights(path: str | os.PathLike[str]) -> tuple[RegionNet, dict[str, obj
         or its tensors do not fit the stored architecture.
     """
     path = os.fspath(path)
-    if not os.path.isfile(path):
-        raise ValueError(f"segmenter weights file {path!r} does not exist")
-    try:
-        payload = torch.load(path, map_location="cpu", weights_only=True)
-    except Exception as exc:  # torch raises many types for a damaged file
-        raise ValueError(f"segmenter weights file {path!r} is corrupted or not a torch file: {exc}") from None
-    if not isinstance(payload, dict) or payload.get("format") != WEIGHTS_FORMAT:
-        raise ValueError(f"segmenter weights file {path!r} is not a {WEIGHTS_FORMAT!r} weights file")
+    payload = load_payload(path, "segmenter", WEIGHTS_FORMAT)
     config = NetConfig.from_dict(payload.get("config") or {})
     net = RegionNet(config)
     try:
