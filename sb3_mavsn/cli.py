@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+import json
 import sys
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 
 def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
@@ -13,3 +14,20 @@ def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = No
     except ValueError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+
+
+def parse_options(pairs: Sequence[str]) -> dict[str, object]:
+    """``KEY=VALUE`` command-line env options; values are read as JSON when they parse, else as text.
+
+    :raises ValueError: for a pair without ``=`` or without a key.
+    """
+    options: dict[str, object] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        if not sep or not key:
+            raise ValueError(f"option {pair!r} is not KEY=VALUE")
+        try:
+            options[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            options[key] = raw
+    return options

@@ -29,7 +29,7 @@ from tqdm import tqdm
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.cli import run_cli
+from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.controllers import CONTROLLERS, Controller, make_controller
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
 from sb3_mavsn.scenes.families import load_scene
@@ -196,19 +196,6 @@ def write_results(folder: str, records: Sequence[EpisodeRecord], summary: dict, 
     atomic_write_bytes(os.path.join(folder, "results.json"), json.dumps(body, indent=1, allow_nan=False).encode())
 
 
-def _parse_options(pairs: Sequence[str]) -> dict[str, object]:
-    options: dict[str, object] = {}
-    for pair in pairs:
-        key, sep, raw = pair.partition("=")
-        if not sep or not key:
-            raise ValueError(f"option {pair!r} is not KEY=VALUE")
-        try:
-            options[key] = json.loads(raw)
-        except json.JSONDecodeError:
-            options[key] = raw
-    return options
-
-
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--controller", choices=sorted(CONTROLLERS), default="frontier", help="reference controller")
@@ -224,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.agents:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")
-    options = _parse_options(args.set)
+    options = parse_options(args.set)
     if args.model is not None:
         model = load_model(args.model)
         method = os.path.basename(args.model)

@@ -33,7 +33,7 @@ from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.cli import run_cli
+from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
 
@@ -219,8 +219,6 @@ def train(
 
 
 def main(argv: list[str] | None = None) -> int:
-    from sb3_mavsn.evaluate import _parse_options
-
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.train", description=__doc__.splitlines()[0])
     parser.add_argument("--algo", default="ppo", help=f"one of {sorted(ALGOS)}")
     parser.add_argument("--env", default="MAVSN-v0")
@@ -240,7 +238,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         train(
             args.algo, args.env, args.agents, args.timesteps, args.seed, args.n_envs, args.config, args.out,
-            args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, _parse_options(args.set),
+            args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, parse_options(args.set),
         )  # fmt: skip
     except KeyboardInterrupt:
         return 130
