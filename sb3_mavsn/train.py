@@ -3,15 +3,21 @@
 Example::
 
     python -m sb3_mavsn.train --algo ppo --env MAVSN-v0 --agents 3 --timesteps 200000 --out runs/ppo
+    python -m sb3_mavsn.train          # the short default run: 15,000 decisions, then a test table
 
 Every agent of every env copy is one slot of an SB3 VecEnv sharing one
 :class:`~sb3_mavsn.policies.MAVSNPolicy`. Hyperparameters come from the RL-Zoo-format YAML
 (``--config``, default ``zoo_configs/<algo>.yml`` when present, else the paper's: Adam,
 learning rate 1e-4, gamma 0.99). The run folder gets TensorBoard logs (``tb/``), checkpoints
 (``checkpoints/``, written atomically every ``--checkpoint-every`` decisions and on Ctrl-C),
-periodic evaluations on held-out training tasks (``evaluations.json``) and ``model.zip``.
-``--resume`` continues from the newest checkpoint and keeps counting timesteps. Training
-tasks exclude the last :data:`HELD_OUT` tasks of the training set, which evaluation uses.
+periodic evaluations on held-out training tasks (``evaluations.json``), ``model.zip`` and
+``run.json`` (what was trained how: algo, env, agents, seed, options, hyperparameters,
+timesteps, the commands and the wall time, summed over ``--resume`` sessions). ``--resume``
+continues from the newest checkpoint and keeps counting timesteps. Training tasks exclude the
+last :data:`HELD_OUT` tasks of the training set, which the periodic evaluation uses. At the end
+the command evaluates the model on ``--final-eval-episodes`` known-object TEST tasks with
+``--agents`` agents, prints the paper's table and writes ``results.csv``/``results.json`` into
+the run folder.
 """
 
 from __future__ import annotations
@@ -19,6 +25,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import shlex
 import sys
 import tempfile
 import time
@@ -40,6 +47,8 @@ from sb3_mavsn.policies import MAVSNPolicy
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C}
 HELD_OUT = 100
 """Training tasks kept out of training for the periodic evaluation."""
+RUN_RECORD = "run.json"
+"""The run folder's record of what was trained how (see :func:`train`)."""
 PAPER_HYPERPARAMETERS = {"learning_rate": 1e-4, "gamma": 0.99}
 _ZOO_ONLY_KEYS = {
     "n_timesteps",
@@ -164,11 +173,28 @@ def held_out_evaluator(env_id: str, num_agents: int, episodes: int, seed: int, o
     return evaluate
 
 
+def read_run_record(folder: str) -> dict[str, Any] | None:
+    """The ``run.json`` of a run folder, or None when there is none.
+
+    :raises ValueError: for a file that is not a JSON object.
+    """
+    path = os.path.join(folder, RUN_RECORD)
+    if not os.path.isfile(path):
+        return None
+    try:
+        record = json.loads(Path(path).read_text())
+    except json.JSONDecodeError as exc:
+        raise ValueError(f"run record {path!r} is not valid JSON: {exc}") from None
+    if not isinstance(record, dict):
+        raise ValueError(f"run record {path!r} is not a JSON object")
+    return record
+
+
 def train(
     algo: str = "ppo",
     env_id: str = "MAVSN-v0",
     num_agents: int = 3,
-    timesteps: int = 20_000,
+    timesteps: int = 15_000,
     seed: int = 0,
     n_envs: int = 2,
     config: str | None = None,
@@ -179,8 +205,14 @@ def train(
     eval_episodes: int = 10,
     progress: bool = True,
     options: dict[str, Any] | None = None,
+    command: str | None = None,
 ) -> BaseAlgorithm:
-    """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``)."""
+    """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
+
+    ``out/run.json`` is written at the end (and on Ctrl-C) with ``command`` (the command line
+    that ran this session) appended to those of earlier sessions and the wall time added to theirs.
+    """
+    started = time.monotonic()
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; expected one of {sorted(ALGOS)}")
     spec_options(env_id)
@@ -191,6 +223,7 @@ def train(
         raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
     options = dict(options or {})
     os.makedirs(out, exist_ok=True)
+    previous = (read_run_record(out) if resume else None) or {}
     hyper = load_hyperparameters(config, algo, env_id)
     total = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).num_tasks
     training = {**options, "task_range": (0, total - HELD_OUT)}
@@ -202,6 +235,22 @@ def train(
         model = ALGOS[algo](MAVSNPolicy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **hyper)
     evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
     callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
+
+    def write_record() -> None:
+        record = {
+            "algo": algo,
+            "env": env_id,
+            "agents": num_agents,
+            "seed": seed,
+            "n_envs": n_envs,
+            "options": options,
+            "timesteps": model.num_timesteps,
+            "hyperparameters": previous.get("hyperparameters", hyper),  # a resumed model keeps its own
+            "commands": [*previous.get("commands", []), *([command] if command else [])],
+            "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
+        }
+        atomic_write_bytes(os.path.join(out, RUN_RECORD), json.dumps(record, indent=1).encode())
+
     try:
         model.learn(
             timesteps,
@@ -212,18 +261,48 @@ def train(
         )
     except KeyboardInterrupt:
         path = callback.checkpoint()
+        write_record()
         print(f"\ninterrupted: saved {path}", file=sys.stderr)
         raise
     save_atomic(model, os.path.join(out, "model.zip"))
+    write_record()
     return model
 
 
-def main(argv: list[str] | None = None) -> int:
+def final_evaluation(
+    model: BaseAlgorithm,
+    method: str,
+    env_id: str,
+    num_agents: int,
+    episodes: int,
+    seed: int,
+    options: dict[str, Any],
+    folder: str,
+) -> str:
+    """The test-task table (known objects, ``num_agents`` agents) of a model; results files go to ``folder``."""
+    from sb3_mavsn.evaluate import PolicyController, evaluate, markdown_table, summarise, write_results
+
+    controller = PolicyController(model)
+    records = evaluate(env_id, lambda config: controller, [num_agents], ("known",), episodes, seed, **options)
+    summary = summarise(records, [num_agents])
+    meta = {
+        "env": env_id,
+        "method": method,
+        "model": os.path.join(folder, "model.zip"),
+        "seed": seed,
+        "options": options,
+    }
+    write_results(folder, records, summary, meta)
+    return markdown_table(summary, method)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line parser (also reads recorded train commands, see ``sb3_mavsn.policies.shipping``)."""
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.train", description=__doc__.splitlines()[0])
     parser.add_argument("--algo", default="ppo", help=f"one of {sorted(ALGOS)}")
     parser.add_argument("--env", default="MAVSN-v0")
     parser.add_argument("--agents", type=int, default=3)
-    parser.add_argument("--timesteps", type=int, default=20_000, help="agent decisions to train for")
+    parser.add_argument("--timesteps", type=int, default=15_000, help="agent decisions to train for")
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n-envs", type=int, default=2, help="env copies (each with --agents slots)")
     parser.add_argument("--config", default=None, help="RL-Zoo YAML (default zoo_configs/<algo>.yml)")
@@ -232,17 +311,35 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--checkpoint-every", type=int, default=5_000)
     parser.add_argument("--eval-every", type=int, default=10_000, help="0 disables evaluation")
     parser.add_argument("--eval-episodes", type=int, default=10)
+    parser.add_argument(
+        "--final-eval-episodes", type=int, default=20, help="test tasks of the final table (0 disables it)"
+    )
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options")
-    args = parser.parse_args(argv)
-    start = time.time()
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    if args.final_eval_episodes < 0:
+        raise ValueError(f"--final-eval-episodes is {args.final_eval_episodes}; expected 0 (none) or more")
+    options = parse_options(args.set)
+    start = time.monotonic()
     try:
-        train(
+        model = train(
             args.algo, args.env, args.agents, args.timesteps, args.seed, args.n_envs, args.config, args.out,
-            args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, parse_options(args.set),
+            args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, options,
+            shlex.join(["python", "-m", "sb3_mavsn.train", *argv]),
         )  # fmt: skip
     except KeyboardInterrupt:
         return 130
-    print(f"trained {args.timesteps} decisions in {time.time() - start:.0f} s: {os.path.join(args.out, 'model.zip')}")
+    path = os.path.join(args.out, "model.zip")
+    print(f"trained {model.num_timesteps} decisions in {time.monotonic() - start:.0f} s: {path}")
+    if args.final_eval_episodes:
+        table = final_evaluation(
+            model, args.algo, args.env, args.agents, args.final_eval_episodes, args.seed, options, args.out
+        )
+        print(f"\n{table}\n\nwrote {os.path.join(args.out, 'results.csv')} and results.json")
     return 0
 
 

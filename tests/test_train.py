@@ -1,4 +1,4 @@
-"""The train command: model, checkpoints and TensorBoard files; resume keeps counting; bad input."""
+"""The train command: model, checkpoints, TensorBoard files, run record and final table; resume; bad input."""
 
 from __future__ import annotations
 
@@ -24,7 +24,7 @@ def tiny_config(tmp_path: Path) -> str:
 def _argv(out: Path, config: str, *extra: str) -> list[str]:
     tiny = [a.replace("{config}", config) for a in TINY]
     return ["--timesteps", "16", "--out", str(out), "--checkpoint-every", "16", "--eval-every", "16",
-            "--eval-episodes", "1", *tiny, *extra]  # fmt: skip
+            "--eval-episodes", "1", "--final-eval-episodes", "0", *tiny, *extra]  # fmt: skip
 
 
 def test_train_writes_model_checkpoint_tensorboard_and_evaluation(tmp_path: Path, tiny_config: str) -> None:
@@ -36,8 +36,32 @@ def test_train_writes_model_checkpoint_tensorboard_and_evaluation(tmp_path: Path
     history = json.loads((out / "evaluations.json").read_text())
     assert history and {"SR", "SPL", "timesteps"} <= set(history[0])
     first = PPO.load(out / "model.zip").num_timesteps
+    record = json.loads((out / "run.json").read_text())
     assert run_cli(main, [*_argv(out, tiny_config), "--resume"]) == 0
     assert PPO.load(out / "model.zip").num_timesteps > first
+    resumed = json.loads((out / "run.json").read_text())
+    assert resumed["timesteps"] == PPO.load(out / "model.zip").num_timesteps
+    assert len(resumed["commands"]) == 2 and resumed["commands"][1].endswith("--resume")
+    assert resumed["wall_time_s"] > record["wall_time_s"] > 0
+
+
+def test_final_table_on_test_tasks_and_run_record(
+    tmp_path: Path, tiny_config: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "run"
+    assert run_cli(main, _argv(out, tiny_config, "--eval-every", "0", "--final-eval-episodes", "1")) == 0
+    printed = capsys.readouterr().out
+    assert "| Testing setting | Method | N=2 SR | N=2 SPL | N=2 EI |" in printed
+    assert "| Known objects | ppo |" in printed
+    results = json.loads((out / "results.json").read_text())
+    assert {r["num_agents"] for r in results["episodes"]} == {1, 2} and (out / "results.csv").is_file()
+    record = json.loads((out / "run.json").read_text())
+    assert record["commands"][0].startswith("python -m sb3_mavsn.train --timesteps 16 --out ")
+    assert record["timesteps"] == PPO.load(out / "model.zip").num_timesteps
+    assert (record["algo"], record["env"], record["agents"], record["seed"], record["n_envs"]) == (
+        "ppo", "MAVSN-v0", 2, 0, 1
+    )  # fmt: skip
+    assert record["options"] == {"codec": "raw", "max_steps": 12} and record["hyperparameters"]["n_steps"] == 8
 
 
 @pytest.mark.parametrize(
@@ -48,6 +72,7 @@ def test_train_writes_model_checkpoint_tensorboard_and_evaluation(tmp_path: Path
         (["--set", "sharing=telepathy"], "'telepathy'"),
         (["--config", "/no/such.yml"], "/no/such.yml"),
         (["--resume", "--out", "/tmp/sb3-mavsn-no-run-here"], "no checkpoint"),
+        (["--final-eval-episodes", "-1"], "-1"),
     ],
 )
 def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:
