@@ -3,6 +3,7 @@
 Example::
 
     python -m sb3_mavsn.evaluate --controller frontier --env MAVSN-v0 --agents 1 2 3 --episodes 50
+    python -m sb3_mavsn.evaluate --model pretrained --agents 1 2 3   # the policy shipped in the package
 
 Episodes run on evenly spaced tasks of the id's test set (the same tasks for every N), with
 N agents starting at the task's first N start poses. EI compares each N-agent episode with
@@ -23,6 +24,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass
+from pathlib import Path
 
 import numpy as np
 from tqdm import tqdm
@@ -34,6 +36,11 @@ from sb3_mavsn.controllers import CONTROLLERS, Controller, make_controller
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps
+
+PRETRAINED = "pretrained"
+"""The ``--model`` name of the shipped policy."""
+PRETRAINED_MODEL = Path(__file__).resolve().parent / "policies" / "weights" / "pretrained_ppo.zip"
+"""The shipped trained policy (written by ``python -m sb3_mavsn.policies.shipping``)."""
 
 
 @dataclass(frozen=True)
@@ -58,10 +65,13 @@ def task_indices(num_tasks: int, episodes: int) -> list[int]:
 
 
 class PolicyController:
-    """A trained SB3 model as a controller: the deterministic action for each agent's observation."""
+    """A trained SB3 model as a controller: the deterministic action for each agent's observation.
+
+    :param model: the model, or what :func:`load_model` takes (a ``.zip`` path or ``"pretrained"``).
+    """
 
     def __init__(self, model: object) -> None:
-        self.model = model
+        self.model = load_model(model) if isinstance(model, str | os.PathLike) else model
 
     def reset(self, seed: int | None = None) -> None:
         """Policies keep no episode state."""
@@ -71,8 +81,10 @@ class PolicyController:
         return int(action)
 
 
-def load_model(path: str) -> object:
-    """Load a PPO or A2C ``.zip`` saved by ``sb3_mavsn.train`` (only load files you trust).
+def load_model(path: str | os.PathLike[str]) -> object:
+    """Load a PPO or A2C ``.zip`` saved by ``sb3_mavsn.train`` (only load files you trust), on the CPU.
+
+    ``"pretrained"`` names the policy shipped in the package (:data:`PRETRAINED_MODEL`).
 
     :raises ValueError: for a missing file or one that neither algorithm can read.
     """
@@ -80,6 +92,14 @@ def load_model(path: str) -> object:
 
     from stable_baselines3 import A2C, PPO
 
+    path = os.fspath(path)
+    if path == PRETRAINED:
+        if not PRETRAINED_MODEL.is_file():
+            raise ValueError(
+                f"the shipped pretrained policy {str(PRETRAINED_MODEL)!r} is missing; "
+                "ship one with python -m sb3_mavsn.policies.shipping"
+            )
+        path = str(PRETRAINED_MODEL)
     if not os.path.isfile(path):
         raise ValueError(f"model file {path!r} does not exist")
     if not zipfile.is_zipfile(path):
@@ -199,7 +219,9 @@ def write_results(folder: str, records: Sequence[EpisodeRecord], summary: dict, 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument("--controller", choices=sorted(CONTROLLERS), default="frontier", help="reference controller")
-    parser.add_argument("--model", default=None, help="a trained PPO/A2C .zip (instead of --controller)")
+    parser.add_argument(
+        "--model", default=None, help=f"a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller"
+    )
     parser.add_argument("--env", default="MAVSN-v0", help="registered id (default MAVSN-v0)")
     parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], help="numbers of agents N")
     parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
