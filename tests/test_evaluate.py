@@ -7,10 +7,11 @@ from pathlib import Path
 
 import pytest
 
+from sb3_mavsn import evaluate
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import FrontierController, make_controller
 from sb3_mavsn.envs.config import EnvConfig
-from sb3_mavsn.evaluate import EpisodeRecord, main, summarise, task_indices
+from sb3_mavsn.evaluate import EpisodeRecord, PolicyController, main, summarise, task_indices
 
 FAST = ["--set", "codec=raw"]
 
@@ -94,3 +95,23 @@ def test_missing_or_corrupted_model_is_a_one_line_error(
     assert run_cli(main, ["--model", str(path), "--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert str(path) in err and "\n" not in err
+
+
+def test_evaluate_the_shipped_policy(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--model", "pretrained", "--agents", "1", "--episodes", "2", "--out", str(tmp_path), *FAST]
+    assert run_cli(main, argv) == 0
+    table = capsys.readouterr().out
+    assert "| Testing setting | Method | N=1 SR | N=1 SPL | N=1 EI |" in table
+    assert "| Known objects | pretrained |" in table
+
+
+def test_missing_shipped_policy_is_a_one_line_error(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    missing = tmp_path / "pretrained_ppo.zip"
+    monkeypatch.setattr(evaluate, "PRETRAINED_MODEL", missing)
+    with pytest.raises(ValueError, match="shipped pretrained policy"):
+        PolicyController("pretrained")
+    assert run_cli(main, ["--model", "pretrained", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert str(missing) in err and "\n" not in err

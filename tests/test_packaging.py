@@ -1,4 +1,4 @@
-"""Packaging: setup.cfg lists every package, the suite data ships, metadata is consistent."""
+"""Packaging: setup.cfg lists every package, the suite data and weights ship, metadata is consistent."""
 
 from __future__ import annotations
 
@@ -37,3 +37,13 @@ def test_version_is_exposed_and_typed_marker_ships() -> None:
     assert sb3_mavsn.__version__.count(".") == 2
     assert (ROOT / "sb3_mavsn" / "py.typed").is_file()
     assert "py.typed" in _setup_cfg()["options.package_data"]["sb3_mavsn"]
+
+
+def test_every_weights_file_is_package_data() -> None:
+    data = _setup_cfg()["options.package_data"]
+    files = [p for p in (ROOT / "sb3_mavsn").rglob("weights/*") if p.is_file() and not p.name.startswith(".")]
+    assert {p.suffix for p in files} >= {".pt", ".zip", ".md"}
+    for path in files:
+        package_dir = path.parent.parent
+        patterns = [p.strip() for p in data.get(".".join(package_dir.relative_to(ROOT).parts), "").split(",")]
+        assert any(path.relative_to(package_dir).match(p) for p in patterns if p), f"{path} is not package data"
