@@ -7,7 +7,8 @@ after warm-up, and print one JSON object with ``--json`` (else one ``key: value`
 - ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
 - ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
   nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
-- ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents, oracle and learned segmentation.
+- ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents: oracle and learned segmentation
+  (raw maps), and oracle segmentation with the autoencoder codec.
 - ``train``: PPO agent decisions/s end to end (3 agents x 2 copies, all cores).
 """
 

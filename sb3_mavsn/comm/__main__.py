@@ -1,6 +1,6 @@
 """``python -m sb3_mavsn.comm {train,eval}``: pretrain the map autoencoder, or score it.
 
-- ``train [--scenes 20 --epochs E --out PATH --seed S ...]`` gathers single-view and tour maps
+- ``train [--scenes 20 --steps N --out PATH --seed S ...]`` gathers single-view and tour maps
   in TRAINING scenes (half rooms, half apartments), trains the autoencoder from scratch with a
   progress bar, tunes its decoding thresholds and writes the weights atomically (plain
   tensors and metadata; ``torch.load(weights_only=True)``). ``--card FILE`` also scores the
@@ -22,7 +22,7 @@ import torch
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.comm.autoencoder import DEFAULT_WEIGHTS, FRAME_SHAPE, CodecConfig, MapCodec, save_weights
+from sb3_mavsn.comm.autoencoder import DEFAULT_WEIGHTS, FRAME_SHAPE, PATCH, CodecConfig, MapCodec, save_weights
 from sb3_mavsn.comm.dataset import choose_scenes
 from sb3_mavsn.comm.training import EVAL_SCENES, TrainConfig, eval_maps, evaluate, train
 
@@ -56,20 +56,21 @@ def model_card(meta: dict, test: dict, weights_bytes: int, test_scenes: int) -> 
     return f"""# Map autoencoder (`sb3_mavsn/comm/weights/autoencoder.pt`)
 
 The paper's communication encoder/decoder (2 convolutions + 1 fully connected layer; 1 fully
-connected layer + 2 upsampling convolutions), pretrained on oracle semantic maps. See
-`sb3_mavsn/comm/autoencoder.py` for the frame, layout and decoding rule.
+connected layer + 2 upsampling convolutions; the fully connected layers act per 20 cm block),
+pretrained on oracle semantic maps. See `sb3_mavsn/comm/autoencoder.py` for the layout, the
+message and the decoding rule.
 
 - **Command**: `{meta["command"]}`
-- **Architecture**: hidden {codec["hidden"]}, bottleneck {codec["bottleneck"]} channels on a
-  {FRAME_SHAPE[0] // 4 // codec["stride"]} x {FRAME_SHAPE[1] // 4 // codec["stride"]} grid, latent {codec["latent"]}
-  (float16 message of {test["message_bytes"]} bytes); input frame {FRAME_SHAPE[0]} x {FRAME_SHAPE[1]} cells of 5 cm.
+- **Architecture**: 2 x 2 stride-2 convolutions to {codec["hidden"]} and {codec["width"]} channels, {codec["code"]}
+  code numbers per {PATCH} x {PATCH}-cell block, sent as int8: {test["message_bytes_full_frame"]} bytes for a full
+  {FRAME_SHAPE[0]} x {FRAME_SHAPE[1]}-cell map of 5 cm cells.
 - **Weights**: {weights_bytes / 1e6:.2f} MB (float16 tensors).
 - **Data**: {cfg["scenes"]} TRAINING scenes ({", ".join(meta["scenes"])}); per scene {cfg["views"]} single-view maps
   drawn from all reachable poses (grid point x 4 yaws x 4 horizons) and the tour maps of {cfg["walks"]}
   random walks of {cfg["walk_steps"]} steps (teams of 1-3 agents) at checkpoints, plus one full tour:
   {meta["maps"]["views"]} views and {meta["maps"]["tours"]} tours in all.
-- **Budget**: {cfg["epochs"]} epoch(s) = {meta["samples"]} samples in batches of {cfg["batch"]}, Adam lr {cfg["lr"]}
-  (cosine decay), seed {cfg["seed"]}, {meta["threads"]} torch thread(s).
+- **Budget**: {cfg["steps"]} steps of {cfg["batch"]} blocks (half from views, half from tours), class-cell weight
+  {cfg["class_weight"]}, Adam lr {cfg["lr"]} (cosine decay), seed {cfg["seed"]}, {meta["threads"]} torch thread(s).
 - **Wall time**: {meta["wall_s"]} s ({meta["gather_s"]} s gathering maps), on a shared 2-core CPU.
 - **Loss** (tenths of the run): {", ".join(f"{v:.2e}" for v in meta["loss_curve"])}.
 - **Decoding thresholds** (classes, occupied, explored): {meta["thresholds"]}, tuned on
@@ -82,7 +83,7 @@ random walks of 400 steps at their checkpoints, and a full tour (`eval_maps`).
 IoU = |decoded > 0 and original > 0| / |decoded > 0 or original > 0|, pooled over every
 channel, every cell of each map's own extent and every map (`iou`), split by map kind and by
 channel group; `iou_25cm` compares the two maps after max-pooling them onto the 0.25 m
-navigation grid. Compression ratio = bytes of the raw dense uint8 map / bytes of one message
+navigation grid. Compression ratio = bytes of the raw dense uint8 map / bytes of its message
 (full frame, and mean / min over the test maps' own shapes).
 
 {_scores_table(test)}
@@ -94,10 +95,10 @@ def _train(args: argparse.Namespace) -> int:
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
     torch.set_num_threads(args.threads)
-    codec_config = CodecConfig(hidden=args.hidden, bottleneck=args.bottleneck, stride=args.stride, latent=args.latent)
+    codec_config = CodecConfig(hidden=args.hidden, width=args.width, code=args.code)
     config = TrainConfig(
-        scenes=args.scenes, epochs=args.epochs, views=args.views, walks=args.walks, walk_steps=args.walk_steps,
-        batch=args.batch_size, lr=args.lr, seed=args.seed, codec=codec_config,
+        scenes=args.scenes, steps=args.steps, views=args.views, walks=args.walks, walk_steps=args.walk_steps,
+        batch=args.batch_size, lr=args.lr, seed=args.seed, class_weight=args.class_weight, codec=codec_config,
     )  # fmt: skip
     codec, report = train(config, progress=not args.quiet)
     report["threads"] = args.threads
@@ -132,17 +133,17 @@ def main(argv: list[str] | None = None) -> int:
     tr = sub.add_parser("train", help="pretrain the map autoencoder from scratch")
     defaults, codec_defaults = TrainConfig(), CodecConfig()
     tr.add_argument("--scenes", type=_positive, default=defaults.scenes, help="training scenes (half rooms)")
-    tr.add_argument("--epochs", type=float, default=defaults.epochs, help="passes over the maps (fractions allowed)")
+    tr.add_argument("--steps", type=_positive, default=defaults.steps, help="optimiser steps")
     tr.add_argument("--views", type=_positive, default=defaults.views, help="single-view maps per scene")
     tr.add_argument("--walks", type=_non_negative, default=defaults.walks, help="random walks per scene")
     tr.add_argument("--walk-steps", type=_positive, default=defaults.walk_steps, help="steps per walk")
-    tr.add_argument("--batch-size", type=_positive, default=defaults.batch)
+    tr.add_argument("--batch-size", type=_positive, default=defaults.batch, help="blocks per step")
     tr.add_argument("--lr", type=float, default=defaults.lr, help="initial learning rate (cosine decay)")
     tr.add_argument("--seed", type=int, default=defaults.seed)
-    tr.add_argument("--hidden", type=_positive, default=codec_defaults.hidden)
-    tr.add_argument("--bottleneck", type=_positive, default=codec_defaults.bottleneck)
-    tr.add_argument("--stride", type=_positive, default=codec_defaults.stride)
-    tr.add_argument("--latent", type=_positive, default=codec_defaults.latent, help="message length (float16 numbers)")
+    tr.add_argument("--class-weight", type=float, default=defaults.class_weight, help="loss weight of class cells")
+    tr.add_argument("--hidden", type=_positive, default=codec_defaults.hidden, help="channels of the first conv")
+    tr.add_argument("--width", type=_positive, default=codec_defaults.width, help="channels of the second conv")
+    tr.add_argument("--code", type=_positive, default=codec_defaults.code, help="int8 message numbers per block")
     tr.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
     tr.add_argument("--out", default="autoencoder.pt", help="weights file to write")
     tr.add_argument("--card", help="also score on TEST scenes and write this model card (Markdown)")

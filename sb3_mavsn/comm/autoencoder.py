@@ -1,38 +1,39 @@
 """The map autoencoder of the paper's Information Processing part, and :class:`MapCodec`.
 
-**Input frame.** A sender's semantic map is uint8 ``(K + 2, L, W)`` in its scene's frame
-(cell ``(0, 0)`` at the scene's corner, see :class:`~sb3_mavsn.mapping.semantic_map.MapFrame`).
-The encoder pads it with zero cells beyond ``L`` and ``W`` to :data:`FRAME_SHAPE`
-``(240, 192)`` cells, 12 x 9.6 m, which covers the largest scene of both families (the
-apartments reach 240 x 190 cells); the decoder returns the top-left ``(L, W)`` cells, so the
-receiver (same scene, same frame) merges the result with
-:meth:`~sb3_mavsn.mapping.semantic_map.SemanticMap.merge` directly. The network reads a cell
-as ``value / scale`` with ``scale`` = ``cap`` for the class and occupied channels and 1 for
-the 0/1 explored channel (:func:`channel_scale`).
+**Input.** A sender's semantic map is uint8 ``(K + 2, L, W)`` in its scene's frame (any
+``L, W``). The network reads a cell as ``value / scale`` with ``scale`` = ``cap`` for the
+class and occupied channels and 1 for the 0/1 explored channel (:func:`channel_scale`). The
+map is cut into 4 x 4-cell *blocks* (20 x 20 cm; the last row and column are padded with
+empty cells), each laid out as ``16 (K + 2)`` numbers (:func:`block_layout`).
 
 **Network** (the paper: encoder = two convolutions and a fully connected layer to a 1-D
 vector; decoder = a fully connected layer and two upsampling convolutions):
 
-- encoder: conv 4 x 4 stride 4 (``K + 2`` -> ``hidden``, ReLU), conv ``s x s`` stride ``s``
-  (``hidden`` -> ``bottleneck``, ReLU; a ``15 x 12`` grid for ``s = 4``), fully connected
-  to ``latent`` numbers;
-- decoder: fully connected (``latent`` -> ``expansion`` x grid, ReLU), transposed conv
-  ``s x s`` stride ``s`` (-> ``hidden``, ReLU), transposed conv 4 x 4 stride 4 (-> ``K + 2``
-  logits).
+- encoder: conv 2 x 2 stride 2 (``K + 2`` -> ``hidden``, ReLU), conv 2 x 2 stride 2
+  (``hidden`` -> ``width``, ReLU), fully connected ``width`` -> ``code`` numbers per block
+  position, ``tanh``;
+- decoder: fully connected ``code`` -> ``width`` (ReLU), transposed conv 2 x 2 stride 2
+  (-> ``hidden``, ReLU), transposed conv 2 x 2 stride 2 (-> ``K + 2`` logits).
 
-Kernels equal strides, so each convolution is one matrix product on non-overlapping patches;
-that is how they are computed (cells are laid out as 4 x 4 *blocks* of ``16 (K + 2)``
-numbers), which lets the encoder and the training loss skip empty blocks. The fully connected
-layers start as identities (the default ``latent`` = 15 x 12 x 8 = 1440 equals the grid's
-size), so training starts from a plain convolutional autoencoder and the position-specific
-weights, which see little data each, only have to learn corrections; this trained faster than
-the default initialisation in our pilots.
+*Why the fully connected layers act per block position* (a design change from the first
+release, whose one dense layer mapped the whole 240 x 192-cell frame to 1,440 numbers):
+that dense layer held almost all weights yet could not keep 5 cm detail (test IoU 0.58,
+object classes 0.001), and a dense layer wide enough to keep it would need ~10^9 weights.
+Applied to each 20 cm block position with shared weights (a 1 x 1 convolution), the same
+layer keeps the layout; the message is still one vector, the block codes in row-major order.
+Kernels equal strides, so every layer is a matrix product on one block's numbers and blocks
+are coded independently; an all-empty block (most of a map) is coded once, not per block.
 
-**Message**: the latent vector as ``float16`` (:attr:`MapCodec.message_bytes` =
-``2 * latent``: 2880 bytes by default). **Decoding**: a cell's value is
-``clip(round(scale * p), 1, scale)`` where its probability ``p = sigmoid(logit)`` exceeds the
-threshold of its channel group, else 0; the three thresholds (class channels, occupied,
-explored) are tuned on training maps for the pooled IoU and stored with the weights.
+**Message**: ``int8``, ``round(127 * code)`` for each of ``ceil(L / 4) x ceil(W / 4)``
+blocks (the receiver knows ``(L, W)``: same scene, same frame). With the default ``code`` =
+16 that is 16 bytes per 16 cells x 88 channels: a compression ratio of 88 on any map whose
+sides are multiples of 4 (:func:`compression_ratio`). Training adds uniform noise of half a
+quantisation step to the code, so the decoder learns to read quantised codes.
+
+**Decoding**: a cell's value is ``clip(round(scale * p), 1, scale)`` where its probability
+``p = sigmoid(logit)`` exceeds the threshold of its channel group, else 0; the three
+thresholds (class channels, occupied, explored) are tuned on training maps for the pooled IoU
+and stored with the weights.
 
 **Weights file**: ``{"format", "config", "thresholds", "meta", "state_dict"}`` of plain types
 and float16 tensors, written atomically; it loads with ``torch.load(..., weights_only=True)``.
@@ -55,62 +56,48 @@ from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED
 from sb3_mavsn.weights_io import load_payload
 
-FRAME_SHAPE = (240, 192)
-"""Cells ``(L, W)`` the encoder sees: 12 x 9.6 m, the largest scene of both families."""
+FRAME_SHAPE = (240, 240)
+"""Cells ``(L, W)`` of the largest map the environments send (12 x 12 m, apartments)."""
 PATCH = 4
-"""Kernel and stride of the outer convolutions (cells per block side)."""
+"""Cells per block side (two stride-2 layers)."""
+HALF = PATCH // 2
+"""Cells per side of the first layer's patch."""
 BLOCK = PATCH * PATCH * NUM_CHANNELS
 """Numbers per block: ``4 x 4`` cells of ``K + 2`` channels."""
-WEIGHTS_FORMAT = "sb3_mavsn.map_autoencoder/1"
-"""Tag stored in every weights file; a file without it is rejected."""
+QUANT = 127
+"""Quantisation levels on each side of 0 (int8 codes)."""
+WEIGHTS_FORMAT = "sb3_mavsn.map_autoencoder/2"
+"""Tag stored in every weights file; a file without it (or of the first release) is rejected."""
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "autoencoder.pt"
 """The shipped weights."""
-MESSAGE_DTYPE = np.dtype(np.float16)
+MESSAGE_DTYPE = np.dtype(np.int8)
 """Element type of a message."""
 GROUPS = ("classes", "occupied", "explored")
 """Channel groups with their own decoding threshold."""
-INITIAL_LOGIT = -5.0
-"""Initial bias of the output logits: maps are mostly empty (about 1 % of cells are set)."""
-ACTIVE_INPUTS = 18
-"""Typical number of set cells x channels in a non-empty block (scales the first layer's initialisation)."""
+INITIAL_LOGIT = -4.0
+"""Initial bias of the output logits: most cells of a non-empty block are still empty."""
 
 
 @dataclass(frozen=True)
 class CodecConfig:
     """Architecture of a :class:`MapAutoencoder`.
 
-    :param hidden: channels after the first convolution.
-    :param bottleneck: channels after the second convolution.
-    :param expansion: channels per grid position after the decoder's fully connected layer.
-    :param stride: kernel and stride of the inner convolutions.
-    :param latent: length of the message vector.
+    :param hidden: channels after the first convolution (per 2 x 2-cell patch).
+    :param width: channels after the second convolution (per block).
+    :param code: message numbers per block.
     :param cap: map saturation the network reads values against.
     """
 
     hidden: int = 64
-    bottleneck: int = 8
-    expansion: int = 8
-    stride: int = 4
-    latent: int = 1440
+    width: int = 256
+    code: int = 16
     cap: int = MAP_CAP
 
     def __post_init__(self) -> None:
-        for name in ("hidden", "bottleneck", "expansion", "stride", "latent", "cap"):
+        for name in ("hidden", "width", "code", "cap"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} is {value!r}; expected a positive integer")
-        if any(n % (PATCH * self.stride) for n in FRAME_SHAPE):
-            raise ValueError(f"stride {self.stride} does not divide the block grid of {FRAME_SHAPE}")
-
-    @property
-    def blocks(self) -> tuple[int, int]:
-        """Block grid ``(L / 4, W / 4)``."""
-        return FRAME_SHAPE[0] // PATCH, FRAME_SHAPE[1] // PATCH
-
-    @property
-    def grid(self) -> tuple[int, int]:
-        """Grid of the bottleneck ``(L / (4 s), W / (4 s))``."""
-        return self.blocks[0] // self.stride, self.blocks[1] // self.stride
 
     @classmethod
     def from_dict(cls, data: object) -> CodecConfig:
@@ -126,82 +113,70 @@ class CodecConfig:
             raise ValueError(f"config {data!r} does not fit CodecConfig: {exc}") from None
 
 
-def _patches(x: torch.Tensor, s: int) -> torch.Tensor:
-    """``(B, H, W, C)`` -> ``(B, H / s, W / s, s * s * C)`` (row-major within each patch)."""
-    B, H, W, C = x.shape
-    return x.reshape(B, H // s, s, W // s, s, C).permute(0, 1, 3, 2, 4, 5).reshape(B, H // s, W // s, s * s * C)
+def blocks_of(shape: tuple[int, int]) -> tuple[int, int]:
+    """Block grid ``(ceil(L / 4), ceil(W / 4))`` of a map of ``shape`` cells."""
+    return -(-int(shape[0]) // PATCH), -(-int(shape[1]) // PATCH)
 
 
-def _unpatches(x: torch.Tensor, s: int, C: int) -> torch.Tensor:
-    """Inverse of :func:`_patches`."""
-    B, H, W, _ = x.shape
-    return x.reshape(B, H, W, s, s, C).permute(0, 1, 3, 2, 4, 5).reshape(B, H * s, W * s, C)
+def _to_patches(rows: torch.Tensor) -> torch.Tensor:
+    """Blocks ``(N, BLOCK)`` -> their four 2 x 2 patches ``(N, 4, 4 (K + 2))`` (row-major)."""
+    x = rows.view(len(rows), HALF, HALF, HALF, HALF, NUM_CHANNELS)  # (N, pi, di, pj, dj, C)
+    return x.permute(0, 1, 3, 2, 4, 5).reshape(len(rows), HALF * HALF, HALF * HALF * NUM_CHANNELS)
+
+
+def _from_patches(patches: torch.Tensor) -> torch.Tensor:
+    """Inverse of :func:`_to_patches`."""
+    x = patches.view(len(patches), HALF, HALF, HALF, HALF, NUM_CHANNELS)  # (N, pi, pj, di, dj, C)
+    return x.permute(0, 1, 3, 2, 4, 5).reshape(len(patches), BLOCK)
 
 
 class MapAutoencoder(nn.Module):
-    """Encoder and decoder (see the module docstring); activations are channels-last."""
+    """Encoder and decoder of one block (see the module docstring)."""
 
     def __init__(self, config: CodecConfig) -> None:
         super().__init__()
-        self.config = config
-        c = config
-        positions = c.grid[0] * c.grid[1]
-        self.conv1 = nn.Linear(BLOCK, c.hidden)
-        self.conv2 = nn.Linear(c.stride * c.stride * c.hidden, c.bottleneck)
-        self.fc_enc = nn.Linear(positions * c.bottleneck, c.latent)
-        self.fc_dec = nn.Linear(c.latent, positions * c.expansion)
-        self.up1 = nn.Linear(c.expansion, c.stride * c.stride * c.hidden)
-        self.up2 = nn.Linear(c.hidden, BLOCK)
-        for fc in (self.fc_enc, self.fc_dec):  # start as a convolutional autoencoder (see the module docstring)
-            nn.init.eye_(fc.weight)
-            nn.init.zeros_(fc.bias)
-        nn.init.normal_(self.conv1.weight, std=math.sqrt(2.0 / ACTIVE_INPUTS))  # inputs are sparse
-        nn.init.zeros_(self.conv1.bias)
+        self.config = c = config
+        patch_inputs = HALF * HALF * NUM_CHANNELS
+        self.conv1 = nn.Linear(patch_inputs, c.hidden)
+        self.conv2 = nn.Linear(HALF * HALF * c.hidden, c.width)
+        self.fc_enc = nn.Linear(c.width, c.code)
+        self.fc_dec = nn.Linear(c.code, c.width)
+        self.up1 = nn.Linear(c.width, HALF * HALF * c.hidden)
+        self.up2 = nn.Linear(c.hidden, patch_inputs)
         nn.init.constant_(self.up2.bias, INITIAL_LOGIT)
 
-    def encode_blocks(self, rows: torch.Tensor, where: torch.Tensor, batch: int) -> torch.Tensor:
-        """Latent ``(batch, latent)`` of maps given by their non-empty blocks.
+    def encode(self, rows: torch.Tensor) -> torch.Tensor:
+        """Codes ``(N, code)`` in ``(-1, 1)`` of blocks ``(N, BLOCK)`` (``value / scale``)."""
+        h = F.relu(self.conv1(_to_patches(rows)))
+        h = F.relu(self.conv2(h.reshape(len(rows), HALF * HALF * self.config.hidden)))
+        return torch.tanh(self.fc_enc(h))
 
-        :param rows: ``(N, BLOCK)`` block contents (``value / cap``).
-        :param where: ``(N,)`` flat block index ``b * blocks + i * W_blocks + j``.
-        """
-        c = self.config
-        nb = c.blocks[0] * c.blocks[1]
-        h = F.relu(self.conv1.bias).expand(batch * nb, c.hidden).clone()  # an empty block gives the bias
-        h[where] = F.relu(self.conv1(rows))
-        h = _patches(h.view(batch, *c.blocks, c.hidden), c.stride)
-        h = F.relu(self.conv2(h))
-        return self.fc_enc(h.reshape(batch, -1))
-
-    def hidden(self, z: torch.Tensor) -> torch.Tensor:
-        """Decoder activations ``(B, L / 4, W / 4, hidden)`` before the last layer."""
-        c = self.config
-        h = F.relu(self.fc_dec(z)).view(-1, *c.grid, c.expansion)
-        return _unpatches(F.relu(self.up1(h)), c.stride, c.hidden)
-
-    def logits(self, hidden: torch.Tensor) -> torch.Tensor:
-        """Block logits ``(..., BLOCK)`` from decoder activations ``(..., hidden)``."""
-        return self.up2(hidden)
+    def decode(self, codes: torch.Tensor) -> torch.Tensor:
+        """Block logits ``(N, BLOCK)`` of codes ``(N, code)``."""
+        h = F.relu(self.fc_dec(codes))
+        h = F.relu(self.up1(h)).view(len(codes), HALF * HALF, self.config.hidden)
+        return _from_patches(self.up2(h))
 
 
-def block_layout(
-    batch: np.ndarray, channel: np.ndarray, i: np.ndarray, j: np.ndarray, blocks: tuple[int, int]
-) -> tuple[np.ndarray, np.ndarray]:
-    """Flat block index and position within its block of cells ``(channel, i, j)`` of map ``batch``."""
-    where = (batch * blocks[0] + i // PATCH) * blocks[1] + j // PATCH
+def block_layout(channel: np.ndarray, i: np.ndarray, j: np.ndarray, blocks: tuple[int, int]) -> tuple[np.ndarray, ...]:
+    """Flat block index (row-major over ``blocks``) and position within its block of cells ``(channel, i, j)``."""
+    where = (i // PATCH) * blocks[1] + j // PATCH
     offset = ((i % PATCH) * PATCH + j % PATCH) * NUM_CHANNELS + channel
     return where, offset
 
 
 def pack_blocks(where: np.ndarray, offset: np.ndarray, values: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Non-empty blocks: their flat indices ``(N,)`` and contents ``(N, BLOCK)`` float32.
-
-    Repeated cells keep their largest value.
-    """
+    """Non-empty blocks: their flat indices ``(N,)`` and contents ``(N, BLOCK)`` float32."""
     unique, row = np.unique(where, return_inverse=True)
     rows = np.zeros((len(unique), BLOCK), dtype=np.float32)
-    np.maximum.at(rows, (row, offset), values)
+    rows[row, offset] = values
     return unique, rows
+
+
+def unpack_blocks(cells: torch.Tensor, blocks: tuple[int, int], shape: tuple[int, int]) -> torch.Tensor:
+    """Blocks ``(rows * cols, BLOCK)`` -> map ``(K + 2, L, W)`` (padding cut off)."""
+    x = cells.view(blocks[0], blocks[1], PATCH, PATCH, NUM_CHANNELS).permute(4, 0, 2, 1, 3)
+    return x.reshape(NUM_CHANNELS, blocks[0] * PATCH, blocks[1] * PATCH)[:, : shape[0], : shape[1]]
 
 
 def channel_scale(cap: int) -> np.ndarray:
@@ -211,28 +186,6 @@ def channel_scale(cap: int) -> np.ndarray:
     return scale
 
 
-def _check_map(semantic_map: np.ndarray, cap: int) -> None:
-    if (
-        not isinstance(semantic_map, np.ndarray)
-        or semantic_map.dtype != np.uint8
-        or semantic_map.ndim != 3
-        or semantic_map.shape[0] != NUM_CHANNELS
-        or not 1 <= semantic_map.shape[1] <= FRAME_SHAPE[0]
-        or not 1 <= semantic_map.shape[2] <= FRAME_SHAPE[1]
-    ):
-        what = (
-            f"{semantic_map.dtype} array of shape {semantic_map.shape}"
-            if isinstance(semantic_map, np.ndarray)
-            else type(semantic_map).__name__
-        )
-        raise ValueError(
-            f"map is a {what}; expected a uint8 ({NUM_CHANNELS}, L, W) array with L <= {FRAME_SHAPE[0]}, "
-            f"W <= {FRAME_SHAPE[1]}"
-        )
-    if semantic_map.size and int(semantic_map.max()) > cap:
-        raise ValueError(f"map holds values up to {int(semantic_map.max())}; expected at most cap = {cap}")
-
-
 def group_of_channel() -> np.ndarray:
     """Index into :data:`GROUPS` of each map channel."""
     groups = np.zeros(NUM_CHANNELS, dtype=np.int64)
@@ -240,8 +193,31 @@ def group_of_channel() -> np.ndarray:
     return groups
 
 
+def quantise(codes: torch.Tensor) -> torch.Tensor:
+    """int8 message numbers of codes in ``(-1, 1)``."""
+    return torch.round(codes * QUANT).to(torch.int8)
+
+
+def _check_map(semantic_map: np.ndarray, cap: int) -> None:
+    if (
+        not isinstance(semantic_map, np.ndarray)
+        or semantic_map.dtype != np.uint8
+        or semantic_map.ndim != 3
+        or semantic_map.shape[0] != NUM_CHANNELS
+        or 0 in semantic_map.shape
+    ):
+        what = (
+            f"{semantic_map.dtype} array of shape {semantic_map.shape}"
+            if isinstance(semantic_map, np.ndarray)
+            else type(semantic_map).__name__
+        )
+        raise ValueError(f"map is a {what}; expected a uint8 ({NUM_CHANNELS}, L, W) array with L, W >= 1")
+    if int(semantic_map.max()) > cap:
+        raise ValueError(f"map holds values up to {int(semantic_map.max())}; expected at most cap = {cap}")
+
+
 class MapCodec:
-    """Encodes a semantic map into a fixed-size message and decodes it back.
+    """Encodes a semantic map into a message and decodes it back.
 
     :param model: the trained autoencoder.
     :param thresholds: decoding probability threshold per channel group (:data:`GROUPS`).
@@ -256,15 +232,16 @@ class MapCodec:
         self.thresholds = tuple(float(t) for t in thresholds)
         self.meta = dict(meta or {})
         logit = np.log(np.array(self.thresholds) / (1.0 - np.array(self.thresholds)))
-        per_channel = logit[group_of_channel()].astype(np.float32)
-        self._logit_threshold = torch.from_numpy(np.tile(per_channel, PATCH * PATCH))
+        self._logit_threshold = torch.from_numpy(np.tile(logit[group_of_channel()].astype(np.float32), PATCH**2))
         self._scale = channel_scale(self.config.cap)
-        self._block_scale = torch.from_numpy(np.tile(self._scale, PATCH * PATCH))
+        self.block_scale = torch.from_numpy(np.tile(self._scale, PATCH**2))
+        with torch.inference_mode():
+            self._empty_code = quantise(model.encode(torch.zeros(1, BLOCK)))[0]
 
-    @property
-    def message_bytes(self) -> int:
-        """Bytes of one message."""
-        return self.config.latent * MESSAGE_DTYPE.itemsize
+    def message_bytes(self, shape: tuple[int, int] = FRAME_SHAPE) -> int:
+        """Bytes of the message of an ``(L, W)``-cell map."""
+        rows, cols = blocks_of(shape)
+        return rows * cols * self.config.code * MESSAGE_DTYPE.itemsize
 
     @classmethod
     def load(cls, path: str | os.PathLike[str] | None = None) -> MapCodec:
@@ -277,75 +254,141 @@ class MapCodec:
         return cls(model, thresholds, meta)
 
     def encode(self, semantic_map: np.ndarray) -> np.ndarray:
-        """The message of one map: a 1-D :data:`MESSAGE_DTYPE` array of ``latent`` numbers.
+        """The message of one map: a 1-D int8 array of ``ceil(L / 4) * ceil(W / 4) * code`` numbers.
 
-        :param semantic_map: uint8 ``(K + 2, L, W)``, values ``0 .. cap``, ``L, W`` within
-            :data:`FRAME_SHAPE`.
+        :param semantic_map: uint8 ``(K + 2, L, W)``, values ``0 .. cap``.
         :raises ValueError: for a map of the wrong type, shape or values.
         """
-        return self.encode_many([semantic_map])[0]
+        _check_map(semantic_map, self.config.cap)
+        blocks = blocks_of(semantic_map.shape[1:])
+        channel, i, j = np.nonzero(semantic_map)
+        where, offset = block_layout(channel, i, j, blocks)
+        unique, rows = pack_blocks(where, offset, semantic_map[channel, i, j] / self._scale[channel])
+        message = self._empty_code.repeat(blocks[0] * blocks[1], 1)
+        if len(unique):
+            with torch.inference_mode():
+                message[torch.from_numpy(unique)] = quantise(self.model.encode(torch.from_numpy(rows)))
+        return message.numpy().reshape(-1)
 
-    def encode_many(self, maps: list[np.ndarray]) -> np.ndarray:
-        """Messages ``(n, latent)`` of several maps (see :meth:`encode`)."""
-        if not maps:
-            return np.empty((0, self.config.latent), dtype=MESSAGE_DTYPE)
-        parts = []
-        for b, m in enumerate(maps):
-            _check_map(m, self.config.cap)
-            channel, i, j = np.nonzero(m)
-            parts.append((np.full(len(i), b), channel, i, j, m[channel, i, j]))
-        batch, channel, i, j, values = (np.concatenate(p) for p in zip(*parts, strict=True))
-        where, offset = block_layout(batch, channel, i, j, self.config.blocks)
-        unique, rows = pack_blocks(where, offset, values / self._scale[channel])
-        with torch.inference_mode():
-            z = self.model.encode_blocks(torch.from_numpy(rows), torch.from_numpy(unique), len(maps))
-        return z.numpy().astype(MESSAGE_DTYPE)
-
-    def decode(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-        """The map a message carries: uint8 ``(K + 2, L, W)`` with values ``0 .. cap``.
-
-        :param message: a message from :meth:`encode`.
-        :param shape: ``(L, W)`` (or ``(K + 2, L, W)``) of the receiver's map.
-        :raises ValueError: for a message of the wrong dtype or length, or a shape outside the frame.
-        """
-        if (
-            not isinstance(message, np.ndarray)
-            or message.dtype != MESSAGE_DTYPE
-            or message.shape != (self.config.latent,)
-        ):
+    def message_codes(self, message: np.ndarray, shape: tuple[int, ...]) -> tuple[torch.Tensor, tuple[int, int]]:
+        """The block codes ``(rows * cols, code)`` of a message for a map of ``shape``, checked."""
+        size = tuple(int(n) for n in shape)
+        if len(size) == 3 and size[0] == NUM_CHANNELS:
+            size = size[1:]
+        if len(size) != 2 or min(size) < 1:
+            raise ValueError(f"shape is {tuple(shape)!r}; expected (L, W) with L, W >= 1")
+        expected = self.message_bytes(size)  # type: ignore[arg-type]
+        if not isinstance(message, np.ndarray) or message.dtype != MESSAGE_DTYPE or message.shape != (expected,):
             what = (
                 f"{message.dtype} array of shape {message.shape}"
                 if isinstance(message, np.ndarray)
                 else type(message).__name__
             )
-            raise ValueError(f"message is a {what}; expected a {MESSAGE_DTYPE} array of shape ({self.config.latent},)")
-        if not np.isfinite(message).all():
-            raise ValueError("message holds non-finite numbers")
-        size = tuple(int(n) for n in shape)
-        if len(size) == 3 and size[0] == NUM_CHANNELS:
-            size = size[1:]
-        if len(size) != 2 or not (1 <= size[0] <= FRAME_SHAPE[0] and 1 <= size[1] <= FRAME_SHAPE[1]):
-            raise ValueError(f"shape is {tuple(shape)!r}; expected (L, W) within {FRAME_SHAPE}")
-        rows, cols = -(-size[0] // PATCH), -(-size[1] // PATCH)  # only the blocks covering (L, W)
+            raise ValueError(f"message is a {what}; expected an int8 array of shape ({expected},) for a {size} map")
+        return torch.from_numpy(message.reshape(-1, self.config.code)), size  # type: ignore[return-value]
+
+    def logits(self, message: np.ndarray, shape: tuple[int, ...]) -> tuple[torch.Tensor, tuple[int, int]]:
+        """Block logits ``(rows * cols, BLOCK)`` a message decodes to, and the map's ``(L, W)``.
+
+        Blocks whose code is the empty block's get that block's logits, computed once.
+
+        :raises ValueError: for a message of the wrong dtype or length, or a bad shape.
+        """
+        codes, size = self.message_codes(message, shape)
+        busy = (codes != self._empty_code).any(dim=1)
         with torch.inference_mode():
-            z = torch.from_numpy(message.astype(np.float32))[None]
-            logits = self.model.logits(self.model.hidden(z)[:, :rows, :cols])
+            empty = self.model.decode(self._empty_code[None].float() / QUANT)[0]
+            out = empty.repeat(len(codes), 1)
+            out[busy] = self.model.decode(codes[busy].float() / QUANT)
+        return out, size
+
+    def block_values(self, logits: torch.Tensor) -> torch.Tensor:
+        """Decoded uint8 block contents ``(N, BLOCK)`` of block logits (the decoding rule above)."""
+        with torch.inference_mode():
             on = logits > self._logit_threshold
-            scale = self._block_scale.expand_as(logits)[on]
+            scale = self.block_scale.expand_as(logits)[on]
             values = torch.zeros(logits.shape, dtype=torch.uint8)
             values[on] = (torch.sigmoid(logits[on]) * scale).round().clamp(min=1).minimum(scale).to(torch.uint8)
-            cells = _unpatches(values, PATCH, NUM_CHANNELS)[0].permute(2, 0, 1)
-        return cells[:, : size[0], : size[1]].numpy().copy()
+        return values
+
+    def decode(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        """The map a message carries: uint8 ``(K + 2, L, W)`` with values ``0 .. cap``.
+
+        :param message: a message from :meth:`encode`.
+        :param shape: ``(L, W)`` (or ``(K + 2, L, W)``) of the sender's (= receiver's) map.
+        :raises ValueError: for a message of the wrong dtype or length, or a bad shape.
+        """
+        logits, size = self.logits(message, shape)
+        return unpack_blocks(self.block_values(logits), blocks_of(size), size).numpy().copy()
+
+
+class MapLink:
+    """One sender's stream of messages, coding only the blocks that changed since its last one.
+
+    Blocks are coded independently, so re-encoding only the blocks of the map that changed, and
+    re-decoding only the codes that changed, gives the message and the map of
+    :meth:`MapCodec.encode` and :meth:`MapCodec.decode` (up to float rounding in batched
+    products); a sender's map grows a few blocks per step, so this is many times faster. The
+    bytes on the air are still the whole message.
+
+    :param codec: the codec.
+    """
+
+    def __init__(self, codec: MapCodec) -> None:
+        self.codec = codec
+        self._map: np.ndarray | None = None
+        self._message: np.ndarray | None = None
+        self._codes: np.ndarray | None = None
+        self._values: torch.Tensor | None = None
+
+    def send(self, semantic_map: np.ndarray) -> np.ndarray:
+        """The message of ``semantic_map`` (see :meth:`MapCodec.encode`)."""
+        previous, message = self._map, self._message
+        if previous is None or message is None or previous.shape != semantic_map.shape:
+            message = self.codec.encode(semantic_map)
+        else:
+            _check_map(semantic_map, self.codec.config.cap)
+            i, j = np.nonzero((semantic_map != previous).any(axis=0))
+            blocks = blocks_of(semantic_map.shape[1:])
+            changed = np.unique((i // PATCH) * blocks[1] + j // PATCH)
+            if len(changed):
+                message = message.copy()
+                bi, bj = np.divmod(changed, blocks[1])
+                padded = np.zeros((NUM_CHANNELS, blocks[0] * PATCH, blocks[1] * PATCH), dtype=np.uint8)
+                padded[:, : semantic_map.shape[1], : semantic_map.shape[2]] = semantic_map
+                cells = padded.reshape(NUM_CHANNELS, blocks[0], PATCH, blocks[1], PATCH)[:, bi, :, bj, :]
+                rows = cells.transpose(0, 2, 3, 1).reshape(len(changed), BLOCK) / self.codec.block_scale.numpy()
+                with torch.inference_mode():
+                    codes = quantise(self.codec.model.encode(torch.from_numpy(rows.astype(np.float32))))
+                size = self.codec.config.code
+                message.reshape(-1, size)[changed] = codes.numpy()
+        self._map, self._message = semantic_map.copy(), message
+        return message
+
+    def receive(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
+        """The map ``message`` carries (see :meth:`MapCodec.decode`)."""
+        codes, size = self.codec.message_codes(message, shape)
+        if self._codes is None or self._values is None or self._codes.shape != codes.shape:
+            logits, _ = self.codec.logits(message, shape)
+            self._values = self.codec.block_values(logits).clone()  # a normal tensor, updated in place below
+        else:
+            changed = torch.from_numpy((codes.numpy() != self._codes).any(axis=1))
+            if bool(changed.any()):
+                with torch.inference_mode():
+                    logits = self.codec.model.decode(codes[changed].float() / QUANT)
+                self._values[changed] = self.codec.block_values(logits)
+        self._codes = codes.numpy().copy()
+        return unpack_blocks(self._values, blocks_of(size), size).numpy().copy()
 
 
 def compression_ratio(shape: tuple[int, int] = FRAME_SHAPE, codec: MapCodec | None = None) -> float:
-    """Bytes of a raw dense uint8 ``(K + 2, *shape)`` map over the bytes of one message.
+    """Bytes of a raw dense uint8 ``(K + 2, *shape)`` map over the bytes of its message.
 
-    :param shape: the map's ``(L, W)``; the default is the full frame (the largest scene).
+    :param shape: the map's ``(L, W)``; the default is the largest map the environments send.
     :param codec: the codec; the shipped one when ``None``.
     """
     codec = MapCodec.load() if codec is None else codec
-    return NUM_CHANNELS * math.prod(shape) / codec.message_bytes
+    return NUM_CHANNELS * math.prod(shape) / codec.message_bytes(shape)
 
 
 def save_weights(

@@ -2,7 +2,8 @@
 
 - A **map message** is one sender's encoded map, sent once to each receiver in its
   communication area (:func:`~sb3_mavsn.comm.area.receivers`):
-  :attr:`~sb3_mavsn.comm.autoencoder.MapCodec.message_bytes` bytes (2 bytes per latent number).
+  :meth:`~sb3_mavsn.comm.autoencoder.MapCodec.message_bytes` bytes (one int8 number per code
+  element, 16 per 4 x 4-cell block by default).
 - A **found-event message** is :data:`FOUND_EVENT_BYTES` = 2 bytes: the found category's
   index (uint8, ``0 .. K - 1``, ``K`` = 86 < 256) and the finder's agent id (uint8).
 - The **reference** is what the paper avoids: every agent broadcasting its raw dense uint8

@@ -1,16 +1,18 @@
 """Pretraining and scoring the map autoencoder.
 
 **Training** (:func:`train`): maps from :func:`~sb3_mavsn.comm.dataset.gather_maps` over the
-TRAINING scenes of :func:`~sb3_mavsn.comm.dataset.choose_scenes`. Each batch is half single
-views and half tour maps (uniform within each kind), 2 % empty maps (an agent that has seen
-nothing yet), each mirrored along ``x`` and/or ``z`` within its scene extent at random. The
-loss is the paper's pixel-wise distance: binary cross-entropy between the decoded
-probabilities and ``value / scale`` (:func:`~sb3_mavsn.comm.autoencoder.channel_scale`),
-averaged over every cell and channel of the full frame. It is computed exactly on every
-non-empty block and estimated on an equal number of randomly drawn empty blocks (weighted by
-the inverse draw rate, so the estimate is unbiased); Adam with a cosine-decayed learning
-rate. One epoch is as many samples as there are maps. The three decoding thresholds are then
-tuned on :data:`TUNING_MAPS` training maps of each kind (:func:`tune_thresholds`).
+TRAINING scenes of :func:`~sb3_mavsn.comm.dataset.choose_scenes`, cut into 4 x 4-cell blocks
+(:class:`BlockSet`). The network codes blocks independently, so it trains on batches of
+blocks: half from single-view maps and half from tour maps (uniform over the non-empty
+blocks of each kind), each mirrored within the block along ``x`` and/or ``z`` at random (a
+mirrored block is a block of the mirrored map). The loss is the paper's pixel-wise distance:
+binary cross-entropy between the decoded probabilities and ``value / scale``
+(:func:`~sb3_mavsn.comm.autoencoder.channel_scale`), averaged over every cell and channel of
+the maps; the all-empty block (most of a map), whose target is 0, enters with the weight of
+the empty blocks per non-empty block in the data. Uniform noise of half a quantisation step
+is added to the codes. Adam with a cosine-decayed learning rate. The three decoding
+thresholds are then tuned on :data:`TUNING_MAPS` training maps of each kind
+(:func:`tune_thresholds`).
 
 **Score** (:func:`evaluate`): the autoencoder IoU is ``|P & T| / |P | T|`` where ``T`` and
 ``P`` are the cells with a value above 0 in the original and the decoded map, pooled over
@@ -32,23 +34,24 @@ from torch.nn import functional as F  # noqa: N812 - the universal torch spellin
 from tqdm import tqdm
 
 from sb3_mavsn.comm.autoencoder import (
+    BLOCK,
     FRAME_SHAPE,
     GROUPS,
     NUM_CHANNELS,
     PATCH,
+    QUANT,
     CodecConfig,
     MapAutoencoder,
     MapCodec,
-    _unpatches,
     block_layout,
+    blocks_of,
     channel_scale,
+    compression_ratio,
     group_of_channel,
-    pack_blocks,
+    unpack_blocks,
 )
 from sb3_mavsn.comm.dataset import TOUR, VIEW, MapSet, choose_scenes, gather_maps
 
-EMPTY_SHARE = 0.02
-"""Share of training samples that are empty maps."""
 THRESHOLD_GRID = (0.01, 0.02, 0.03, 0.05, 0.075, *(round(0.05 * k, 2) for k in range(2, 20)))
 """Candidate decoding thresholds."""
 TUNING_MAPS = 64
@@ -64,112 +67,140 @@ class TrainConfig:
     """Budget and data of one pretraining run.
 
     :param scenes: training scenes (half rooms, half apartments).
-    :param epochs: passes over the gathered maps (fractions allowed).
+    :param steps: optimiser steps.
     :param views: single-view maps per scene.
     :param walks: random walks per scene (each gives tour maps at the checkpoints, plus one full tour).
     :param walk_steps: steps of each walk.
-    :param batch: maps per step.
+    :param batch: blocks per step.
     :param lr: initial Adam learning rate.
     :param seed: seeds the data, the initialisation and the sampling.
+    :param class_weight: loss weight of set object-class cells (rare, and what receivers need most).
     :param codec: the architecture.
     """
 
     scenes: int = 20
-    epochs: float = 2.0
+    steps: int = 6000
     views: int = 1000
     walks: int = 6
     walk_steps: int = 320
-    batch: int = 4
-    lr: float = 3e-3
+    batch: int = 1024
+    lr: float = 2e-3
     seed: int = 0
+    class_weight: float = 1.0
     codec: CodecConfig = field(default_factory=CodecConfig)
 
     def __post_init__(self) -> None:
-        if not (isinstance(self.epochs, int | float) and math.isfinite(self.epochs) and self.epochs > 0):
-            raise ValueError(f"epochs is {self.epochs!r}; expected a positive number")
-        if not (isinstance(self.lr, int | float) and self.lr > 0):
-            raise ValueError(f"lr is {self.lr!r}; expected a positive number")
-        for name in ("batch", "views"):
+        for name in ("lr", "class_weight"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+                raise ValueError(f"{name} is {value!r}; expected a positive number")
+        for name in ("batch", "views", "steps"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"{name} is {value!r}; expected a positive integer")
 
 
-def _cells(maps: MapSet, k: int, flip_x: bool, flip_z: bool) -> tuple[np.ndarray, ...]:
-    index, values = maps.entries(k)
-    L, W = (int(n) for n in maps.shapes[k])
-    channel, rest = np.divmod(index.astype(np.int64), L * W)
-    i, j = np.divmod(rest, W)
-    return channel, (L - 1 - i) if flip_x else i, (W - 1 - j) if flip_z else j, values
+@dataclass(frozen=True)
+class BlockSet:
+    """The non-empty 4 x 4-cell blocks of a :class:`~sb3_mavsn.comm.dataset.MapSet`, stored sparse.
 
+    Block ``b`` holds the cells ``offset[start[b]:start[b + 1]]`` (positions within the block,
+    see :func:`~sb3_mavsn.comm.autoencoder.block_layout`) with network inputs
+    ``value[...]`` (``value / scale``); ``kind[b]`` is its map's kind. ``empty_per_block``
+    gives, per kind, the empty blocks of the maps' extents per non-empty block.
+    """
 
-def batch_blocks(
-    maps: MapSet, ids: np.ndarray, flips: np.ndarray, config: CodecConfig
-) -> tuple[np.ndarray, np.ndarray]:
-    """Non-empty blocks of maps ``ids`` (``-1`` = an empty map), mirrored per ``flips`` ``(n, 2)``."""
-    parts = [
-        (np.full(len(cells[0]), b), *cells)
-        for b, k in enumerate(ids)
-        if k >= 0
-        for cells in [_cells(maps, int(k), bool(flips[b, 0]), bool(flips[b, 1]))]
-    ]
-    if not parts:
-        return np.empty(0, np.int64), np.empty((0, PATCH * PATCH * NUM_CHANNELS), np.float32)
-    batch, channel, i, j, values = (np.concatenate(p) for p in zip(*parts, strict=True))
-    where, offset = block_layout(batch, channel, i, j, config.blocks)
-    return pack_blocks(where, offset, values / channel_scale(config.cap)[channel])
+    start: np.ndarray
+    offset: np.ndarray
+    value: np.ndarray
+    kind: np.ndarray
+    empty_per_block: dict[int, float]
+
+    @classmethod
+    def of(cls, maps: MapSet, cap: int) -> BlockSet:
+        """Cut every map of ``maps`` into blocks."""
+        scale = channel_scale(cap)
+        keys, offsets, values, kinds, total = [], [], [], [], {VIEW: 0, TOUR: 0}
+        base = 0
+        for k in range(len(maps)):
+            shape = tuple(int(n) for n in maps.shapes[k])
+            rows, cols = blocks_of(shape)
+            index, raw = maps.entries(k)
+            channel, rest = np.divmod(index.astype(np.int64), shape[0] * shape[1])
+            i, j = np.divmod(rest, shape[1])
+            where, offset = block_layout(channel, i, j, (rows, cols))
+            keys.append(where + base)
+            offsets.append(offset.astype(np.int16))
+            values.append(raw / scale[channel])
+            kinds.append(np.full(len(where), maps.kinds[k], dtype=np.uint8))
+            total[int(maps.kinds[k])] += rows * cols
+            base += rows * cols
+        key = np.concatenate(keys)
+        order = np.argsort(key, kind="stable")
+        key = key[order]
+        firsts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+        kind = np.concatenate(kinds)[order][firsts]
+        busy = {q: int(np.sum(kind == q)) for q in (VIEW, TOUR)}
+        return cls(
+            start=np.r_[firsts, len(key)].astype(np.int64),
+            offset=np.concatenate(offsets)[order],
+            value=np.concatenate(values).astype(np.float32)[order],
+            kind=kind,
+            empty_per_block={q: (total[q] - busy[q]) / busy[q] for q in busy if busy[q]},
+        )
+
+    def rows(self, blocks: np.ndarray, flips: np.ndarray) -> np.ndarray:
+        """Dense inputs ``(n, BLOCK)`` of ``blocks``, mirrored per ``flips`` ``(n, 2)`` (x, z)."""
+        counts = self.start[blocks + 1] - self.start[blocks]
+        owner = np.repeat(np.arange(len(blocks)), counts)
+        cells = np.repeat(self.start[blocks] - np.r_[0, np.cumsum(counts)[:-1]], counts) + np.arange(counts.sum())
+        position, channel = np.divmod(self.offset[cells].astype(np.int64), NUM_CHANNELS)
+        di, dj = np.divmod(position, PATCH)
+        di = np.where(flips[owner, 0], PATCH - 1 - di, di)
+        dj = np.where(flips[owner, 1], PATCH - 1 - dj, dj)
+        out = np.zeros((len(blocks), BLOCK), dtype=np.float32)
+        out[owner, (di * PATCH + dj) * NUM_CHANNELS + channel] = self.value[cells]
+        return out
 
 
 def block_loss(
-    model: MapAutoencoder, where: np.ndarray, rows: np.ndarray, batch: int, rng: np.random.Generator
+    model: MapAutoencoder, rows: torch.Tensor, empty_weight: float, rng: torch.Generator, class_weight: float = 1.0
 ) -> torch.Tensor:
-    """Mean per-cell BCE over the full frames of a batch (empty blocks estimated, see the module docstring)."""
-    c = model.config
-    total = batch * c.blocks[0] * c.blocks[1]
-    empty = np.setdiff1d(np.arange(total), where, assume_unique=True)
-    drawn = rng.choice(empty, size=min(len(empty), max(len(where), batch)), replace=False)
-    z = model.encode_blocks(torch.from_numpy(rows), torch.from_numpy(where), batch)
-    hidden = model.hidden(z).reshape(total, c.hidden)
-    loss = F.binary_cross_entropy_with_logits(model.logits(hidden[where]), torch.from_numpy(rows), reduction="sum")
-    if len(drawn):  # the target of an empty block is 0, where BCE is softplus(logit)
-        loss = loss + len(empty) / len(drawn) * F.softplus(model.logits(hidden[drawn])).sum()
-    return loss / (total * rows.shape[1])
+    """Mean per-cell BCE of ``rows`` plus ``empty_weight`` empty blocks per row (see the module docstring).
 
-
-def _sampler(maps: MapSet, rng: np.random.Generator):
-    """Endless map ids: half views and half tours (cycling reshuffled), a few empty maps (-1)."""
-    pools = [np.flatnonzero(maps.kinds == kind) for kind in (VIEW, TOUR)]
-    pools = [p for p in pools if len(p)]
-    orders = [rng.permutation(p) for p in pools]
-    cursor = [0] * len(pools)
-    while True:
-        if rng.random() < EMPTY_SHARE:
-            yield -1
-            continue
-        q = int(rng.integers(len(pools)))
-        if cursor[q] == len(orders[q]):
-            orders[q], cursor[q] = rng.permutation(pools[q]), 0
-        cursor[q] += 1
-        yield int(orders[q][cursor[q] - 1])
+    ``class_weight`` multiplies the loss of set cells of the object-class channels.
+    """
+    inputs = torch.cat([rows, torch.zeros(1, BLOCK)])
+    codes = model.encode(inputs)
+    codes = codes + (torch.rand(codes.shape, generator=rng) - 0.5) / QUANT
+    logits = model.decode(codes)
+    positive = torch.from_numpy(np.tile(np.where(group_of_channel() == 0, class_weight, 1.0), PATCH * PATCH))
+    cells = F.binary_cross_entropy_with_logits(logits, inputs, reduction="none", pos_weight=positive.float())
+    cells = cells.sum(dim=1)
+    total = cells[:-1].sum() + empty_weight * len(rows) * cells[-1]
+    return total / ((1.0 + empty_weight) * len(rows) * BLOCK)
 
 
 def fit(maps: MapSet, config: TrainConfig, progress: bool = True) -> tuple[MapAutoencoder, list[float]]:
     """Train a fresh autoencoder on ``maps``; returns it and the mean loss of each tenth of the run."""
     torch.manual_seed(config.seed)
+    noise = torch.Generator().manual_seed(config.seed)
     rng = np.random.default_rng(config.seed)
+    blocks = BlockSet.of(maps, config.codec.cap)
+    pools = [np.flatnonzero(blocks.kind == q) for q in (VIEW, TOUR) if q in blocks.empty_per_block]
+    empty_weight = float(np.mean(list(blocks.empty_per_block.values())))
     model = MapAutoencoder(config.codec)
-    steps = max(1, math.ceil(config.epochs * len(maps) / config.batch))
     optimiser = torch.optim.Adam(model.parameters(), lr=config.lr)
-    schedule = torch.optim.lr_scheduler.LambdaLR(optimiser, lambda s: 0.5 * (1 + math.cos(math.pi * s / steps)))
-    sampler = _sampler(maps, rng)
+    schedule = torch.optim.lr_scheduler.LambdaLR(optimiser, lambda s: 0.5 * (1 + math.cos(math.pi * s / config.steps)))
     losses: list[float] = []
     curve: list[float] = []
-    tenths = {math.ceil(steps * k / 10) for k in range(1, 11)}
-    bar = tqdm(range(steps), desc="training autoencoder", unit="step", disable=not progress)
+    tenths = {math.ceil(config.steps * k / 10) for k in range(1, 11)}
+    bar = tqdm(range(config.steps), desc="training autoencoder", unit="step", disable=not progress)
     for step in bar:
-        ids = np.array([next(sampler) for _ in range(config.batch)])
-        where, rows = batch_blocks(maps, ids, rng.random((config.batch, 2)) < 0.5, config.codec)
-        loss = block_loss(model, where, rows, config.batch, rng)
+        share = -(-config.batch // len(pools))
+        chosen = np.concatenate([rng.choice(p, size=share) for p in pools])[: config.batch]
+        rows = torch.from_numpy(blocks.rows(chosen, rng.random((len(chosen), 2)) < 0.5))
+        loss = block_loss(model, rows, empty_weight, noise, config.class_weight)
         optimiser.zero_grad()
         loss.backward()
         optimiser.step()
@@ -187,7 +218,6 @@ def iou_counts(
     maps: MapSet,
     thresholds: tuple[float, ...] = THRESHOLD_GRID,
     pools: tuple[int, ...] = (1,),
-    batch: int = 8,
 ) -> np.ndarray:
     """Counts ``(len(pools), n_maps, len(thresholds), len(GROUPS), 2)`` of (intersection, union) cells.
 
@@ -202,26 +232,23 @@ def iou_counts(
     groups = torch.from_numpy(group_of_channel())[:, None, None]
     T, G = len(thresholds), len(GROUPS)
     out = np.zeros((len(pools), len(maps), T, G, 2), dtype=np.int64)
-    for start in range(0, len(maps), batch):
-        ids = range(start, min(start + batch, len(maps)))
-        dense = [maps.dense(k) for k in ids]
+    for k in range(len(maps)):
+        truth = maps.dense(k)
+        size = truth.shape[1:]
+        block_logits, _ = codec.logits(codec.encode(truth), size)
         with torch.inference_mode():
-            z = torch.from_numpy(codec.encode_many(dense).astype(np.float32))
-            blocks = codec.model.logits(codec.model.hidden(z))
-            logits = _unpatches(blocks, PATCH, NUM_CHANNELS).permute(0, 3, 1, 2)
-            for b, (k, truth) in enumerate(zip(ids, dense, strict=True)):
-                L, W = truth.shape[1:]
-                for q, pool in enumerate(pools):
-                    cell, true = logits[b : b + 1, :, :L, :W], torch.from_numpy(truth[None] > 0)
-                    if pool > 1:
-                        cell = F.max_pool2d(cell, pool, ceil_mode=True)
-                        true = F.max_pool2d(true.float(), pool, ceil_mode=True) > 0
-                    level = torch.bucketize(cell[0].contiguous(), edges)  # decoded at threshold t <=> level > t
-                    key = (groups * (T + 1) + level) * 2 + true[0]
-                    hist = torch.bincount(key.reshape(-1), minlength=G * (T + 1) * 2).reshape(G, T + 1, 2).numpy()
-                    above = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]  # (G, T, 2): cells with level > t
-                    out[q, k, :, :, 0] = above[:, :, 1].T
-                    out[q, k, :, :, 1] = (hist[:, :, 1].sum(1)[:, None] + above[:, :, 0]).T
+            logits = unpack_blocks(block_logits, blocks_of(size), size)[None]
+            for q, pool in enumerate(pools):
+                cell, true = logits, torch.from_numpy(truth[None] > 0)
+                if pool > 1:
+                    cell = F.max_pool2d(cell, pool, ceil_mode=True)
+                    true = F.max_pool2d(true.float(), pool, ceil_mode=True) > 0
+                level = torch.bucketize(cell[0].contiguous(), edges)  # decoded at threshold t <=> level > t
+                key = (groups * (T + 1) + level) * 2 + true[0]
+                hist = torch.bincount(key.reshape(-1), minlength=G * (T + 1) * 2).reshape(G, T + 1, 2).numpy()
+                above = np.cumsum(hist[:, ::-1], axis=1)[:, ::-1][:, 1:]  # (G, T, 2): cells with level > t
+                out[q, k, :, :, 0] = above[:, :, 1].T
+                out[q, k, :, :, 1] = (hist[:, :, 1].sum(1)[:, None] + above[:, :, 0]).T
     return out
 
 
@@ -259,14 +286,14 @@ def evaluate(codec: MapCodec, maps: MapSet) -> dict[str, float]:
         scores[f"iou{suffix}_views"] = ratio(c[maps.kinds == VIEW])
         scores[f"iou{suffix}_tours"] = ratio(c[maps.kinds == TOUR])
         scores.update({f"iou{suffix}_{name}": ratio(c[:, g]) for g, name in enumerate(GROUPS)})
-    raw_bytes = NUM_CHANNELS * maps.shapes.prod(axis=1)
+    ratios = [compression_ratio(tuple(int(n) for n in shape), codec) for shape in maps.shapes]
     return {
         **scores,
         "maps": len(maps),
-        "message_bytes": codec.message_bytes,
-        "ratio_full_frame": NUM_CHANNELS * math.prod(FRAME_SHAPE) / codec.message_bytes,
-        "ratio_mean": float(np.mean(raw_bytes) / codec.message_bytes),
-        "ratio_min": float(np.min(raw_bytes) / codec.message_bytes),
+        "message_bytes_full_frame": codec.message_bytes(FRAME_SHAPE),
+        "ratio_full_frame": compression_ratio(FRAME_SHAPE, codec),
+        "ratio_mean": float(np.mean(ratios)),
+        "ratio_min": float(np.min(ratios)),
     }
 
 
@@ -289,7 +316,7 @@ def train(config: TrainConfig, progress: bool = True) -> tuple[MapCodec, dict]:
     model, curve = fit(maps, config, progress)
     rng = np.random.default_rng(config.seed + 1)
     pools = [np.flatnonzero(maps.kinds == kind) for kind in (VIEW, TOUR)]
-    tune = np.concatenate([rng.choice(p, size=min(TUNING_MAPS, len(p)), replace=False) for p in pools])
+    tune = np.concatenate([rng.choice(p, size=min(TUNING_MAPS, len(p)), replace=False) for p in pools if len(p)])
     provisional = MapCodec(model, (0.5, 0.5, 0.5))
     thresholds = tune_thresholds(provisional, maps.subset(tune))
     codec = MapCodec(model, thresholds)
@@ -298,7 +325,7 @@ def train(config: TrainConfig, progress: bool = True) -> tuple[MapCodec, dict]:
         "config": {**asdict(config), "codec": asdict(config.codec)},
         "scenes": list(maps.scene_names),
         "maps": {"views": int(np.sum(maps.kinds == VIEW)), "tours": int(np.sum(maps.kinds == TOUR))},
-        "samples": max(1, math.ceil(config.epochs * len(maps) / config.batch)) * config.batch,
+        "samples": config.steps * config.batch,
         "loss_curve": curve,
         "thresholds": list(thresholds),
         "tuning_maps": len(tune),

@@ -3,7 +3,8 @@
 A decision is one agent's sub-goal; each ``step()`` runs the BFS low level for up to d = 10
 primitive steps with rendering, segmentation, mapping, key-object maps, communication and
 the observations of every agent. Random sub-goals drive the env over several test tasks;
-the first reset (JIT compilation, scene generation) is not timed.
+the first reset (JIT compilation, scene generation) is not timed. Maps travel raw (the default
+codec), except for the ``_autoencoder`` figure.
 """
 
 from __future__ import annotations
@@ -16,10 +17,15 @@ import sb3_mavsn
 
 
 def decisions_per_second(
-    segmentation: str = "oracle", env_id: str = "MAVSN-v0", num_agents: int = 3, decisions: int = 300, seed: int = 0
+    segmentation: str = "oracle",
+    env_id: str = "MAVSN-v0",
+    num_agents: int = 3,
+    decisions: int = 300,
+    seed: int = 0,
+    codec: str = "raw",
 ) -> float:
     """Agent decisions per second of ``env_id`` with random sub-goals."""
-    env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, split="test", segmentation=segmentation)
+    env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, split="test", segmentation=segmentation, codec=codec)
     rng = np.random.default_rng(seed)
     env.reset(seed=seed)
     steps, elapsed, episode = 0, 0.0, 0
@@ -39,4 +45,5 @@ def env_benchmark() -> dict[str, float]:
     return {
         "agent_decisions_per_s_oracle": round(decisions_per_second("oracle"), 1),
         "agent_decisions_per_s_learned": round(decisions_per_second("learned"), 1),
+        "agent_decisions_per_s_autoencoder": round(decisions_per_second("oracle", codec="autoencoder"), 1),
     }

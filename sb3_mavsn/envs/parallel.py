@@ -110,6 +110,7 @@ class MAVSNParallelEnv(ParallelEnv):
 
             self._segmenter = make_segmenter("learned")
         self._codec = None
+        self._links: list[Any] = []
         if self.config.sharing == "comm" and self.config.codec == "autoencoder" and self.config.num_agents > 1:
             from sb3_mavsn.comm.autoencoder import MapCodec
 
@@ -181,6 +182,10 @@ class MAVSNParallelEnv(ParallelEnv):
         cells = round(MAP_EXTENT[cfg.family] / CELL_SIZE)
         frame = MapFrame.of(scene, shape=(cells, cells))
         self._know = [AgentKnowledge.new(frame, task.targets, related) for _ in range(cfg.num_agents)]
+        if self._codec is not None:
+            from sb3_mavsn.comm.autoencoder import MapLink
+
+            self._links = [MapLink(self._codec) for _ in range(cfg.num_agents)]
         for a, know in enumerate(self._know):
             pose = sim.poses[a]
             know.last_point = (pose.gx, pose.gz)
@@ -230,23 +235,15 @@ class MAVSNParallelEnv(ParallelEnv):
             if not targets:
                 continue
             own = know.own.data
-            message, size = self._encode(own)
-            decoded = self._decode(message, own.shape)
+            if self._codec is None:
+                decoded, size = own, own.nbytes
+            else:  # the link codes only what changed since the sender's last message
+                message = self._links[a].send(own)
+                decoded, size = self._links[a].receive(message, own.shape), message.nbytes
             know.bytes_sent += size * len(targets)
             for r in targets:
                 self._know[r].fused.merge(decoded)
                 self._know[r].bytes_received += size
-
-    def _encode(self, own: np.ndarray) -> tuple[Any, int]:
-        if self._codec is None:
-            return own, own.nbytes
-        message = self._codec.encode(own)
-        return message, int(message.nbytes)
-
-    def _decode(self, message: Any, shape: tuple[int, ...]) -> np.ndarray:
-        if self._codec is None:
-            return message
-        return self._codec.decode(message, shape)
 
     def _broadcast_found(self, finder: int, targets: tuple[str, ...]) -> None:
         for target in targets:

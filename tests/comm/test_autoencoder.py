@@ -14,27 +14,32 @@ from sb3_mavsn.comm.autoencoder import (
     BLOCK,
     DEFAULT_WEIGHTS,
     FRAME_SHAPE,
+    HALF,
     MESSAGE_DTYPE,
-    PATCH,
     CodecConfig,
     MapAutoencoder,
     MapCodec,
+    MapLink,
+    _to_patches,
     block_layout,
+    blocks_of,
+    channel_scale,
     compression_ratio,
     pack_blocks,
+    quantise,
 )
-from sb3_mavsn.comm.dataset import TOUR, VIEW, gather_scene
-from sb3_mavsn.comm.training import evaluate
+from sb3_mavsn.comm.dataset import TOUR, VIEW, MapSet, gather_scene
+from sb3_mavsn.comm.training import BlockSet, evaluate
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, MapFrame, SemanticMap
 
-IOU_FLOOR = 0.55
-"""Pooled IoU the shipped weights must reach on the maps of ``room_maps`` (measured 0.637)."""
+IOU_FLOOR = 0.9
+"""Pooled IoU the shipped weights must reach on the maps of ``room_maps`` (measured 0.945)."""
 
 
 @pytest.fixture(scope="module")
 def tiny() -> MapCodec:
     torch.manual_seed(0)
-    return MapCodec(MapAutoencoder(CodecConfig(hidden=8, bottleneck=2, latent=16)), (0.5, 0.5, 0.5))
+    return MapCodec(MapAutoencoder(CodecConfig(hidden=8, width=8, code=4)), (0.5, 0.5, 0.5))
 
 
 @pytest.fixture(scope="module")
@@ -58,8 +63,9 @@ def random_map(rng: np.random.Generator, shape: tuple[int, int] = (90, 70)) -> n
 def test_round_trip_shapes_dtype_and_range(tiny: MapCodec) -> None:
     m = random_map(np.random.default_rng(0))
     message = tiny.encode(m)
-    assert message.shape == (16,) and message.dtype == MESSAGE_DTYPE == np.float16
-    assert tiny.message_bytes == 32 == message.nbytes
+    assert blocks_of((90, 70)) == (23, 18)
+    assert message.shape == (23 * 18 * 4,) and message.dtype == MESSAGE_DTYPE == np.int8
+    assert tiny.message_bytes((90, 70)) == message.nbytes
     out = tiny.decode(message, m.shape[1:])
     assert out.shape == m.shape and out.dtype == np.uint8
     assert int(out.max()) <= MAP_CAP and int(out[EXPLORED].max()) <= 1
@@ -68,28 +74,59 @@ def test_round_trip_shapes_dtype_and_range(tiny: MapCodec) -> None:
     receiver.merge(out)
 
 
-def test_first_layer_is_a_4x4_stride_4_convolution(tiny: MapCodec) -> None:
+def test_first_layer_is_a_2x2_stride_2_convolution(tiny: MapCodec) -> None:
     model = tiny.model
-    m = random_map(np.random.default_rng(1), FRAME_SHAPE)
+    m = random_map(np.random.default_rng(1), (48, 40))
     channel, i, j = np.nonzero(m)
-    where, offset = block_layout(np.zeros_like(i), channel, i, j, model.config.blocks)
+    blocks = blocks_of(m.shape[1:])
+    where, offset = block_layout(channel, i, j, blocks)
     unique, rows = pack_blocks(where, offset, m[channel, i, j].astype(np.float32))
     with torch.no_grad():
-        dense = np.zeros((model.config.blocks[0] * model.config.blocks[1], BLOCK), dtype=np.float32)
-        dense[unique] = rows
-        via_blocks = model.conv1(torch.from_numpy(dense)).view(*model.config.blocks, -1)
-        kernel = model.conv1.weight.view(-1, PATCH, PATCH, NUM_CHANNELS).permute(0, 3, 1, 2)
-        via_conv = F.conv2d(torch.from_numpy(m.astype(np.float32))[None], kernel, model.conv1.bias, stride=PATCH)
-    assert torch.allclose(via_blocks.permute(2, 0, 1), via_conv[0], atol=1e-4)
+        via_blocks = model.conv1(_to_patches(torch.from_numpy(rows)))  # (N, 4 patches, hidden)
+        kernel = model.conv1.weight.view(-1, HALF, HALF, NUM_CHANNELS).permute(0, 3, 1, 2)
+        via_conv = F.conv2d(torch.from_numpy(m.astype(np.float32))[None], kernel, model.conv1.bias, stride=HALF)[0]
+    for n, b in enumerate(unique):
+        bi, bj = divmod(int(b), blocks[1])
+        for p in range(HALF * HALF):
+            pi, pj = divmod(p, HALF)
+            assert torch.allclose(via_blocks[n, p], via_conv[:, 2 * bi + pi, 2 * bj + pj], atol=1e-4)
+
+
+def test_empty_blocks_share_one_code_and_the_shortcut_decodes_exactly(tiny: MapCodec) -> None:
+    m = np.zeros((NUM_CHANNELS, 16, 16), dtype=np.uint8)
+    m[[3, EXPLORED], 4:8, 4:8] = 1  # only block (1, 1) is set
+    codes = tiny.encode(m).reshape(16, -1)
+    block = m[:, 4:8, 4:8].transpose(1, 2, 0).reshape(1, -1) / np.tile(channel_scale(MAP_CAP), 16)
+    with torch.no_grad():
+        empty = quantise(tiny.model.encode(torch.zeros(1, BLOCK)))[0]
+        busy = quantise(tiny.model.encode(torch.from_numpy(block.astype(np.float32))))[0]
+    assert all((codes[k] == empty.numpy()).all() for k in range(16) if k != 5)
+    assert (codes[5] == busy.numpy()).all()
+    block_logits, _ = tiny.logits(tiny.encode(m), m.shape)
+    with torch.no_grad():
+        direct = tiny.model.decode(torch.from_numpy(codes).float() / 127)
+    assert torch.allclose(block_logits, direct, atol=1e-5)
+
+
+def test_mirrored_blocks_are_the_blocks_of_the_mirrored_map() -> None:
+    m = random_map(np.random.default_rng(4), (32, 20))
+    m[5, 3, 2] = 2  # an asymmetric cell
+    flipped = m[:, ::-1, :].copy()
+    blocks = BlockSet.of(MapSet.from_dense([m, flipped], [VIEW, VIEW], [0, 0], ["x"]), MAP_CAP)
+    n = len(blocks.kind) // 2
+    mirrored = blocks.rows(np.arange(n), np.tile([True, False], (n, 1)))
+    plain = blocks.rows(np.arange(n, 2 * n), np.zeros((n, 2), dtype=bool))
+    assert sorted(map(bytes, mirrored)) == sorted(map(bytes, plain))
+    assert blocks.empty_per_block[VIEW] == pytest.approx((2 * 8 * 5 - 2 * n) / (2 * n))
 
 
 def test_shipped_weights_load_plainly_and_fit_the_limits(shipped: MapCodec) -> None:
     payload = torch.load(DEFAULT_WEIGHTS, map_location="cpu", weights_only=True)
-    assert payload["format"] == "sb3_mavsn.map_autoencoder/1"
+    assert payload["format"] == "sb3_mavsn.map_autoencoder/2"
     assert DEFAULT_WEIGHTS.stat().st_size <= 10 * 2**20
     m = random_map(np.random.default_rng(2))
     message = shipped.encode(m)
-    assert message.shape == (shipped.config.latent,) and message.dtype == np.float16
+    assert message.shape == (shipped.message_bytes((90, 70)),) and message.dtype == np.int8
     assert shipped.decode(message, m.shape[1:]).shape == m.shape
     assert compression_ratio(FRAME_SHAPE, shipped) >= 50
 
@@ -111,16 +148,17 @@ def test_shipped_weights_reach_the_iou_floor_on_test_maps(shipped: MapCodec, roo
         inter += np.count_nonzero((decoded > 0) & (original > 0))
         union += np.count_nonzero((decoded > 0) | (original > 0))
     assert inter / union == pytest.approx(scores["iou"], abs=1e-9)
-    assert scores["ratio_min"] == NUM_CHANNELS * math.prod(room_maps.shapes[0]) / shipped.message_bytes
+    shape = tuple(int(n) for n in room_maps.shapes[0])
+    assert scores["ratio_min"] == NUM_CHANNELS * math.prod(shape) / shipped.message_bytes(shape)
 
 
 def test_train_cli_with_a_tiny_budget_writes_a_loadable_file(tmp_path) -> None:
     out = tmp_path / "ae.pt"
-    argv = ["train", "--scenes", "1", "--views", "4", "--walks", "0", "--epochs", "1", "--latent", "8",
-            "--hidden", "8", "--bottleneck", "2", "--out", str(out), "--quiet"]  # fmt: skip
+    argv = ["train", "--scenes", "1", "--views", "4", "--walks", "0", "--steps", "3", "--batch-size", "32",
+            "--code", "4", "--hidden", "8", "--width", "8", "--out", str(out), "--quiet"]  # fmt: skip
     assert main(argv) == 0
     codec = MapCodec.load(out)
-    assert codec.config.latent == 8 and codec.meta["command"].startswith("python -m sb3_mavsn.comm train")
+    assert codec.config.code == 4 and codec.meta["command"].startswith("python -m sb3_mavsn.comm train")
     torch.load(out, weights_only=True)
 
 
@@ -141,7 +179,7 @@ def test_corrupted_or_foreign_weights_raise_naming_the_file(tmp_path) -> None:
     "bad",
     [
         np.zeros((NUM_CHANNELS - 1, 10, 10), dtype=np.uint8),
-        np.zeros((NUM_CHANNELS, FRAME_SHAPE[0] + 1, 10), dtype=np.uint8),
+        np.zeros((NUM_CHANNELS, 0, 10), dtype=np.uint8),
         np.zeros((NUM_CHANNELS, 10, 10), dtype=np.float32),
         np.full((NUM_CHANNELS, 10, 10), MAP_CAP + 1, dtype=np.uint8),
     ],
@@ -158,4 +196,18 @@ def test_wrong_messages_and_shapes_raise(tiny: MapCodec) -> None:
     with pytest.raises(ValueError, match="message"):
         tiny.decode(message[:-1], (10, 10))
     with pytest.raises(ValueError, match="shape"):
-        tiny.decode(message, (10, FRAME_SHAPE[1] + 1))
+        tiny.decode(message, (10, 14))  # a map of another block grid
+    with pytest.raises(ValueError, match="shape"):
+        tiny.decode(message, (0, 10))
+
+
+def test_a_link_codes_a_growing_map_as_the_codec_does(tiny: MapCodec) -> None:
+    link = MapLink(tiny)
+    m = random_map(np.random.default_rng(5))
+    for step in range(3):
+        m[4 + step, 30 : 50 + 10 * step, 40:60] = step + 1  # the map grows between messages
+        message = link.send(m)
+        expected = tiny.encode(m)
+        assert np.abs(message.astype(np.int16) - expected).max() <= 1  # float rounding may move one level
+        decoded = link.receive(message, m.shape)
+        np.testing.assert_array_equal(decoded, tiny.decode(message, m.shape))
