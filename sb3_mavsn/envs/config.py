@@ -50,10 +50,9 @@ class EnvConfig:
     :param prior: use the scene-prior graph for the key-object map and the reward.
     :param segmentation: ``"oracle"`` (renderer labels) or ``"learned"`` (shipped network).
     :param codec: message codec of ``sharing="comm"``: the lossless ``"raw"`` map (default)
-        or the shipped ``"autoencoder"`` (2,880-byte messages instead of the 2-4 MB map). Raw is
-        the default for now because the shipped autoencoder reconstructs the explored layer
-        but hardly any class cells (test IoU 0.58 overall, see its model card) and costs
-        about 10 ms per message on a CPU; bytes are counted either way.
+        or the shipped ``"autoencoder"`` (the paper's channel: int8 codes, 88x smaller than the
+        raw map, test IoU 0.95, see its model card). Raw is the default because the
+        autoencoder halves the env's throughput on a CPU; bytes are counted either way.
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
     :param macro_steps: d, the most primitive steps per sub-goal.
