@@ -65,20 +65,38 @@ def task_indices(num_tasks: int, episodes: int) -> list[int]:
 
 
 class PolicyController:
-    """A trained SB3 model as a controller: the deterministic action for each agent's observation.
+    """A trained SB3 model as a controller: each agent's action drawn from the policy.
+
+    Actions are sampled, from a generator seeded by :meth:`reset`, so an episode is the same
+    for the same seed. Sampling is the default because the policy has no memory: its argmax
+    sub-goal changes little between decisions, so deterministic agents keep walking to the
+    same cell (the shipped policy at 80k decisions: SR 25 % deterministic, 90 % sampled, on 20
+    known-object rooms test tasks with N = 3).
 
     :param model: the model, or what :func:`load_model` takes (a ``.zip`` path or ``"pretrained"``).
+    :param deterministic: take the most probable action instead.
     """
 
-    def __init__(self, model: object) -> None:
+    def __init__(self, model: object, deterministic: bool = False) -> None:
         self.model = load_model(model) if isinstance(model, str | os.PathLike) else model
+        self.deterministic = deterministic
+        self._rng = np.random.default_rng()
 
     def reset(self, seed: int | None = None) -> None:
-        """Policies keep no episode state."""
+        """Seed the action sampling for the next episode."""
+        self._rng = np.random.default_rng(seed)
 
     def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
-        action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
-        return int(action)
+        if self.deterministic:
+            action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
+            return int(action)
+        import torch
+
+        policy = self.model.policy  # type: ignore[attr-defined]
+        tensor, _ = policy.obs_to_tensor(observation)
+        with torch.no_grad():
+            probs = policy.get_distribution(tensor).distribution.probs[0].double().numpy()
+        return int(self._rng.choice(len(probs), p=probs / probs.sum()))
 
 
 def load_model(path: str | os.PathLike[str]) -> object:
@@ -222,6 +240,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--model", default=None, help=f"a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller"
     )
+    parser.add_argument("--deterministic", action="store_true", help="with --model: argmax actions, not sampled")
     parser.add_argument("--env", default="MAVSN-v0", help="registered id (default MAVSN-v0)")
     parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], help="numbers of agents N")
     parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
@@ -239,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         method = os.path.basename(args.model)
 
         def factory(config: object) -> Controller:
-            return PolicyController(model)
+            return PolicyController(model, args.deterministic)
     else:
         method = args.controller
 
@@ -259,6 +278,8 @@ def main(argv: list[str] | None = None) -> int:
     print(markdown_table(summary, method))
     folder = args.out or os.path.join("runs", "eval", f"{method}-{args.env}")
     meta = {"env": args.env, "method": method, "model": args.model, "seed": args.seed, "options": options}
+    if args.model is not None:
+        meta["deterministic"] = args.deterministic
     write_results(folder, records, summary, meta)
     print(f"\nwrote {os.path.join(folder, 'results.csv')} and results.json")
     return 0

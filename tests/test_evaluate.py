@@ -7,6 +7,7 @@ from pathlib import Path
 
 import pytest
 
+import sb3_mavsn
 from sb3_mavsn import evaluate
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import FrontierController, make_controller
@@ -115,3 +116,17 @@ def test_missing_shipped_policy_is_a_one_line_error(
     assert run_cli(main, ["--model", "pretrained", "--episodes", "1"]) == 2
     err = capsys.readouterr().err.strip()
     assert str(missing) in err and "\n" not in err
+
+
+def test_policy_actions_are_sampled_reproducibly_or_taken_as_argmax() -> None:
+    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=1, split="test")
+    observation = env.reset(seed=0, options={"task_index": 0})[0]["agent_0"]
+    sampled = PolicyController("pretrained")
+    runs = []
+    for _ in range(2):
+        sampled.reset(7)
+        runs.append([sampled.act(0, observation) for _ in range(20)])
+    assert runs[0] == runs[1] and len(set(runs[0])) > 1  # the same seed, the same draws; not a constant
+    argmax = PolicyController(sampled.model, deterministic=True)
+    expected, _ = sampled.model.predict(observation, deterministic=True)
+    assert {argmax.act(0, observation) for _ in range(3)} == {int(expected)}
