@@ -10,7 +10,8 @@ N agents starting at the task's first N start poses. EI compares each N-agent ep
 the single-agent episode of the same task (run as well when N = 1 is not requested). ``L_i``
 is the optimal team schedule (:mod:`sb3_mavsn.sim.optimal`), ``D_i`` the primitive step of
 the last agent's Done. The table goes to stdout; ``results.csv`` (one row per episode) and
-``results.json`` (summary and rows) are written atomically to ``--out``.
+``results.json`` (summary and rows) are written atomically to ``--out``. ``--compare A B ...``
+prints one table of earlier results (their folders or ``results.json`` files), method by method.
 """
 
 from __future__ import annotations
@@ -202,7 +203,21 @@ def summarise(records: Sequence[EpisodeRecord], agents: Sequence[int]) -> dict[s
 
 def markdown_table(summary: dict[str, dict[int, dict[str, float]]], method: str) -> str:
     """The paper's Table I layout: SR, SPL, EI (%) per N, one row per objects set."""
-    agents = sorted(next(iter(summary.values())))
+    return comparison_table([(method, summary)])
+
+
+def comparison_table(methods: Sequence[tuple[str, dict[str, dict[int, dict[str, float]]]]]) -> str:
+    """One Table I for several methods: rows grouped by objects set, methods in the given order.
+
+    :raises ValueError: if the methods were evaluated for different numbers of agents.
+    """
+    agents = sorted(next(iter(methods[0][1].values())))
+    for method, summary in methods:
+        for objects_set, cells in summary.items():
+            if sorted(cells) != agents:
+                raise ValueError(
+                    f"{method} ({objects_set}) has N = {sorted(cells)}; expected N = {agents} as the first"
+                )
     head = "| Testing setting | Method | " + " | ".join(f"N={n} SR | N={n} SPL | N={n} EI" for n in agents) + " |"
     rule = "|---|---|" + "---:|" * (3 * len(agents))
     lines = [head, rule]
@@ -210,10 +225,37 @@ def markdown_table(summary: dict[str, dict[int, dict[str, float]]], method: str)
     def pct(value: float) -> str:
         return "-" if math.isnan(value) else f"{100 * value:.2f}"
 
-    for objects_set, cells in summary.items():
-        values = " | ".join(f"{pct(cells[n]['SR'])} | {pct(cells[n]['SPL'])} | {pct(cells[n]['EI'])}" for n in agents)
-        lines.append(f"| {objects_set.capitalize()} objects | {method} | {values} |")
+    objects_sets = list(dict.fromkeys(o for _, summary in methods for o in summary))
+    for objects_set in objects_sets:
+        for method, summary in methods:
+            if objects_set in summary:
+                cells = summary[objects_set]
+                values = " | ".join(
+                    f"{pct(cells[n]['SR'])} | {pct(cells[n]['SPL'])} | {pct(cells[n]['EI'])}" for n in agents
+                )
+                lines.append(f"| {objects_set.capitalize()} objects | {method} | {values} |")
     return "\n".join(lines)
+
+
+def load_summary(path: str) -> tuple[str, dict[str, dict[int, dict[str, float]]]]:
+    """The method name and summary of a ``results.json`` (or of the one in folder ``path``).
+
+    :raises ValueError: for a missing file or one that is not a results file of this command.
+    """
+    if os.path.isdir(path):
+        path = os.path.join(path, "results.json")
+    if not os.path.isfile(path):
+        raise ValueError(f"results file {path!r} does not exist")
+    try:
+        body = json.loads(Path(path).read_text())
+        method = str(body["meta"]["method"])
+        summary = {
+            objects: {int(n): {k: (math.nan if v is None else v) for k, v in cell.items()} for n, cell in cells.items()}
+            for objects, cells in body["summary"].items()
+        }
+    except (json.JSONDecodeError, KeyError, TypeError, ValueError, AttributeError) as exc:
+        raise ValueError(f"results file {path!r} is not a results.json of sb3_mavsn.evaluate: {exc}") from None
+    return method, summary
 
 
 def write_results(folder: str, records: Sequence[EpisodeRecord], summary: dict, meta: dict) -> None:
@@ -240,6 +282,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--model", default=None, help=f"a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller"
     )
+    parser.add_argument(
+        "--compare", nargs="+", metavar="RESULTS", help="print one table of earlier results (folders or results.json)"
+    )
     parser.add_argument("--deterministic", action="store_true", help="with --model: argmax actions, not sampled")
     parser.add_argument("--env", default="MAVSN-v0", help="registered id (default MAVSN-v0)")
     parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], help="numbers of agents N")
@@ -249,6 +294,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options, e.g. sharing=central")
     args = parser.parse_args(argv)
+    if args.compare:
+        print(comparison_table([load_summary(path) for path in args.compare]))
+        return 0
     for n in args.agents:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")

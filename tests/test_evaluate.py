@@ -12,7 +12,7 @@ from sb3_mavsn import evaluate
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import FrontierController, make_controller
 from sb3_mavsn.envs.config import EnvConfig
-from sb3_mavsn.evaluate import EpisodeRecord, PolicyController, main, summarise, task_indices
+from sb3_mavsn.evaluate import EpisodeRecord, PolicyController, main, summarise, task_indices, write_results
 
 FAST = ["--set", "codec=raw"]
 
@@ -130,3 +130,27 @@ def test_policy_actions_are_sampled_reproducibly_or_taken_as_argmax() -> None:
     argmax = PolicyController(sampled.model, deterministic=True)
     expected, _ = sampled.model.predict(observation, deterministic=True)
     assert {argmax.act(0, observation) for _ in range(3)} == {int(expected)}
+
+
+def test_compare_prints_one_table_of_earlier_results(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    records = [
+        EpisodeRecord(objects, n, 0, 20, 1, True, 40 // n, 10) for objects in ("known", "unknown") for n in (1, 2)
+    ]
+    for method in ("random", "frontier"):
+        write_results(str(tmp_path / method), records, summarise(records, [1, 2]), {"method": method})
+    assert run_cli(main, ["--compare", str(tmp_path / "random"), str(tmp_path / "frontier" / "results.json")]) == 0
+    lines = capsys.readouterr().out.strip().splitlines()
+    assert [line.split(" | ")[:2] for line in lines[2:]] == [
+        ["| Known objects", "random"],
+        ["| Known objects", "frontier"],
+        ["| Unknown objects", "random"],
+        ["| Unknown objects", "frontier"],
+    ]
+    assert lines[2].endswith("| 100.00 | 25.00 | - | 100.00 | 50.00 | 50.00 |")
+    single = [r for r in records if r.num_agents == 1]
+    write_results(str(tmp_path / "one"), single, summarise(single, [1]), {"method": "one"})
+    assert run_cli(main, ["--compare", str(tmp_path / "random"), str(tmp_path / "one")]) == 2
+    assert "one (known) has N = [1]" in capsys.readouterr().err
+    (tmp_path / "bad.json").write_text("{}")
+    assert run_cli(main, ["--compare", str(tmp_path / "bad.json")]) == 2
+    assert "bad.json" in capsys.readouterr().err
