@@ -235,8 +235,26 @@ class MapCodec:
         self._logit_threshold = torch.from_numpy(np.tile(logit[group_of_channel()].astype(np.float32), PATCH**2))
         self._scale = channel_scale(self.config.cap)
         self.block_scale = torch.from_numpy(np.tile(self._scale, PATCH**2))
+        self._empty_code = self.encode_rows(torch.zeros(1, BLOCK))[0]
+        self._empty_logits = self.decode_codes(self._empty_code[None])[0]
+
+    def encode_rows(self, rows: torch.Tensor) -> torch.Tensor:
+        """int8 codes ``(N, code)`` of block inputs ``(N, BLOCK)`` (``value / scale``)."""
         with torch.inference_mode():
-            self._empty_code = quantise(model.encode(torch.zeros(1, BLOCK)))[0]
+            return quantise(self.model.encode(rows))
+
+    def decode_codes(self, codes: torch.Tensor) -> torch.Tensor:
+        """Block logits ``(N, BLOCK)`` of int8 codes ``(N, code)``."""
+        with torch.inference_mode():
+            return self.model.decode(codes.float() / QUANT)
+
+    def block_logits(self, codes: torch.Tensor) -> torch.Tensor:
+        """Block logits of a message's codes ``(rows * cols, code)``; empty-block codes get the logits
+        computed once at construction."""
+        busy = (codes != self._empty_code).any(dim=1)
+        out = self._empty_logits.repeat(len(codes), 1)
+        out[busy] = self.decode_codes(codes[busy])
+        return out
 
     def message_bytes(self, shape: tuple[int, int] = FRAME_SHAPE) -> int:
         """Bytes of the message of an ``(L, W)``-cell map."""
@@ -266,8 +284,7 @@ class MapCodec:
         unique, rows = pack_blocks(where, offset, semantic_map[channel, i, j] / self._scale[channel])
         message = self._empty_code.repeat(blocks[0] * blocks[1], 1)
         if len(unique):
-            with torch.inference_mode():
-                message[torch.from_numpy(unique)] = quantise(self.model.encode(torch.from_numpy(rows)))
+            message[torch.from_numpy(unique)] = self.encode_rows(torch.from_numpy(rows))
         return message.numpy().reshape(-1)
 
     def message_codes(self, message: np.ndarray, shape: tuple[int, ...]) -> tuple[torch.Tensor, tuple[int, int]]:
@@ -290,17 +307,10 @@ class MapCodec:
     def logits(self, message: np.ndarray, shape: tuple[int, ...]) -> tuple[torch.Tensor, tuple[int, int]]:
         """Block logits ``(rows * cols, BLOCK)`` a message decodes to, and the map's ``(L, W)``.
 
-        Blocks whose code is the empty block's get that block's logits, computed once.
-
         :raises ValueError: for a message of the wrong dtype or length, or a bad shape.
         """
         codes, size = self.message_codes(message, shape)
-        busy = (codes != self._empty_code).any(dim=1)
-        with torch.inference_mode():
-            empty = self.model.decode(self._empty_code[None].float() / QUANT)[0]
-            out = empty.repeat(len(codes), 1)
-            out[busy] = self.model.decode(codes[busy].float() / QUANT)
-        return out, size
+        return self.block_logits(codes), size
 
     def block_values(self, logits: torch.Tensor) -> torch.Tensor:
         """Decoded uint8 block contents ``(N, BLOCK)`` of block logits (the decoding rule above)."""
@@ -358,10 +368,8 @@ class MapLink:
                 padded[:, : semantic_map.shape[1], : semantic_map.shape[2]] = semantic_map
                 cells = padded.reshape(NUM_CHANNELS, blocks[0], PATCH, blocks[1], PATCH)[:, bi, :, bj, :]
                 rows = cells.transpose(0, 2, 3, 1).reshape(len(changed), BLOCK) / self.codec.block_scale.numpy()
-                with torch.inference_mode():
-                    codes = quantise(self.codec.model.encode(torch.from_numpy(rows.astype(np.float32))))
-                size = self.codec.config.code
-                message.reshape(-1, size)[changed] = codes.numpy()
+                codes = self.codec.encode_rows(torch.from_numpy(rows.astype(np.float32)))
+                message.reshape(-1, self.codec.config.code)[changed] = codes.numpy()
         self._map, self._message = semantic_map.copy(), message
         return message
 
@@ -369,14 +377,12 @@ class MapLink:
         """The map ``message`` carries (see :meth:`MapCodec.decode`)."""
         codes, size = self.codec.message_codes(message, shape)
         if self._codes is None or self._values is None or self._codes.shape != codes.shape:
-            logits, _ = self.codec.logits(message, shape)
-            self._values = self.codec.block_values(logits).clone()  # a normal tensor, updated in place below
+            values = self.codec.block_values(self.codec.block_logits(codes))
+            self._values = values.clone()  # a normal tensor, updated in place below
         else:
             changed = torch.from_numpy((codes.numpy() != self._codes).any(axis=1))
             if bool(changed.any()):
-                with torch.inference_mode():
-                    logits = self.codec.model.decode(codes[changed].float() / QUANT)
-                self._values[changed] = self.codec.block_values(logits)
+                self._values[changed] = self.codec.block_values(self.codec.decode_codes(codes[changed]))
         self._codes = codes.numpy().copy()
         return unpack_blocks(self._values, blocks_of(size), size).numpy().copy()
 

@@ -196,8 +196,8 @@ def fit(maps: MapSet, config: TrainConfig, progress: bool = True) -> tuple[MapAu
     curve: list[float] = []
     tenths = {math.ceil(config.steps * k / 10) for k in range(1, 11)}
     bar = tqdm(range(config.steps), desc="training autoencoder", unit="step", disable=not progress)
+    share = -(-config.batch // len(pools))  # blocks drawn from each kind per step
     for step in bar:
-        share = -(-config.batch // len(pools))
         chosen = np.concatenate([rng.choice(p, size=share) for p in pools])[: config.batch]
         rows = torch.from_numpy(blocks.rows(chosen, rng.random((len(chosen), 2)) < 0.5))
         loss = block_loss(model, rows, empty_weight, noise, config.class_weight)
