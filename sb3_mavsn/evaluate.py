@@ -162,16 +162,24 @@ def evaluate(
             env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
             controller = controller_factory(env.config)
             indices = task_indices(env.num_tasks, episodes)
-            desc = f"{objects_set} N={n}"
-            for index in tqdm(indices, desc=desc, disable=not progress, leave=False):
-                task = env.tasks[index]
-                success, steps = run_episode(env, controller, index, seed + index)
-                scene = load_scene(env.config.family, task.scene)
-                best = optimal_steps(scene, task.targets, task.starts[:n], env.config.resolution, env.config.resolution)
-                records.append(
-                    EpisodeRecord(objects_set, n, index, task.scene, len(task.targets), success, steps, best)
-                )
+            records += run_tasks(env, controller, indices, seed, progress)
             env.close()
+    return records
+
+
+def run_tasks(
+    env: object, controller: Controller, indices: Sequence[int], seed: int, progress: bool = False
+) -> list[EpisodeRecord]:
+    """One episode per task index (seed ``seed + index``) of a ``MAVSNParallelEnv``, with its optimal steps."""
+    config = env.config  # type: ignore[attr-defined]
+    n = config.num_agents
+    records = []
+    for index in tqdm(indices, desc=f"{config.objects} N={n}", disable=not progress, leave=False):
+        task = env.tasks[index]  # type: ignore[attr-defined]
+        success, steps = run_episode(env, controller, index, seed + index)
+        scene = load_scene(config.family, task.scene)
+        best = optimal_steps(scene, task.targets, task.starts[:n], config.resolution, config.resolution)
+        records.append(EpisodeRecord(config.objects, n, index, task.scene, len(task.targets), success, steps, best))
     return records
 
 

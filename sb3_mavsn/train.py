@@ -5,7 +5,8 @@ Example::
     python -m sb3_mavsn.train --algo ppo --env MAVSN-v0 --agents 3 --timesteps 200000 --out runs/ppo
     python -m sb3_mavsn.train          # the short default run: 15,000 decisions, then a test table
 
-Every agent of every env copy is one slot of an SB3 VecEnv sharing one
+Every agent of every env copy is one slot of an SB3 VecEnv sharing one policy: the YAML's
+``policy`` (a dotted path, e.g. ``sb3_mavsn.policies.SpatialMAVSNPolicy``), else
 :class:`~sb3_mavsn.policies.MAVSNPolicy`. Hyperparameters come from the RL-Zoo-format YAML
 (``--config``, default ``zoo_configs/<algo>.yml`` when present, else the paper's: Adam,
 learning rate 1e-4, gamma 0.99). The run folder gets TensorBoard logs (``tb/``), checkpoints
@@ -23,6 +24,7 @@ the run folder.
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import shlex
@@ -37,6 +39,7 @@ import yaml
 from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
+from stable_baselines3.common.policies import ActorCriticPolicy
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
@@ -52,7 +55,6 @@ RUN_RECORD = "run.json"
 PAPER_HYPERPARAMETERS = {"learning_rate": 1e-4, "gamma": 0.99}
 _ZOO_ONLY_KEYS = {
     "n_timesteps",
-    "policy",
     "n_envs",
     "normalize",
     "env_wrapper",
@@ -84,6 +86,26 @@ def load_hyperparameters(path: str | None, algo: str, env_id: str) -> dict[str, 
     if isinstance(entry.get("policy_kwargs"), str):
         raise ValueError(f"config file {path!r}: give policy_kwargs as a mapping, not a Python string")
     return entry
+
+
+def resolve_policy(name: str | None) -> type[ActorCriticPolicy]:
+    """The policy class a config names by dotted path (``None``: :class:`~sb3_mavsn.policies.MAVSNPolicy`).
+
+    :raises ValueError: for a name that is not an importable actor-critic policy class.
+    """
+    if name is None:
+        return MAVSNPolicy
+    module_name, _, attribute = str(name).rpartition(".")
+    try:
+        policy = getattr(importlib.import_module(module_name), attribute) if module_name else None
+    except (ImportError, AttributeError):
+        policy = None
+    if not (isinstance(policy, type) and issubclass(policy, ActorCriticPolicy)):
+        raise ValueError(
+            f"policy {name!r} is not an importable actor-critic policy class; "
+            "expected a dotted path such as 'sb3_mavsn.policies.SpatialMAVSNPolicy'"
+        )
+    return policy
 
 
 def save_atomic(model: BaseAlgorithm, path: str) -> None:
@@ -150,24 +172,16 @@ def latest_checkpoint(folder: str) -> str | None:
 
 
 def held_out_evaluator(env_id: str, num_agents: int, episodes: int, seed: int, options: dict[str, Any]) -> Any:
-    """A function ``model -> {"SR", "SPL"}`` over the held-out training tasks."""
-    from sb3_mavsn.evaluate import PolicyController, run_episode, task_indices
+    """A function ``model -> {"SR", "SPL"}`` over the held-out training tasks (actions sampled)."""
+    from sb3_mavsn.evaluate import PolicyController, run_tasks, task_indices
     from sb3_mavsn.metrics import spl, success_rate
-    from sb3_mavsn.scenes.families import load_scene
-    from sb3_mavsn.sim.optimal import optimal_steps
 
     def evaluate(model: BaseAlgorithm) -> dict[str, float]:
         env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-        indices = task_indices(env.num_tasks, episodes)
-        controller = PolicyController(model)
-        outcomes, optimal, steps = [], [], []
-        for index in indices:
-            success, used = run_episode(env, controller, index, seed + index)
-            task = env.tasks[index]
-            scene = load_scene(env.config.family, task.scene)
-            optimal.append(optimal_steps(scene, task.targets, task.starts[:num_agents]))
-            outcomes.append(success)
-            steps.append(used)
+        records = run_tasks(env, PolicyController(model), task_indices(env.num_tasks, episodes), seed)
+        env.close()
+        outcomes = [r.success for r in records]
+        optimal, steps = [r.optimal for r in records], [r.steps for r in records]
         return {"SR": success_rate(outcomes), "SPL": spl(outcomes, optimal, steps)}
 
     return evaluate
@@ -225,6 +239,7 @@ def train(
     os.makedirs(out, exist_ok=True)
     previous = (read_run_record(out) if resume else None) or {}
     hyper = load_hyperparameters(config, algo, env_id)
+    policy = resolve_policy(hyper.get("policy"))
     total = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).num_tasks
     training = {**options, "task_range": (0, total - HELD_OUT)}
     held_out = {**options, "task_range": (total - HELD_OUT, total)}
@@ -232,7 +247,8 @@ def train(
     if checkpoint is not None:
         model = ALGOS[algo].load(checkpoint, env=vec, tensorboard_log=os.path.join(out, "tb"))
     else:
-        model = ALGOS[algo](MAVSNPolicy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **hyper)
+        arguments = {k: v for k, v in hyper.items() if k != "policy"}
+        model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
     evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
     callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
 

@@ -7,9 +7,11 @@ from pathlib import Path
 
 import pytest
 from stable_baselines3 import PPO
+from stable_baselines3.common.policies import ActorCriticPolicy
 
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.train import latest_checkpoint, load_hyperparameters, main
+from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
+from sb3_mavsn.train import latest_checkpoint, load_hyperparameters, main, resolve_policy
 
 TINY = ["--agents", "2", "--n-envs", "1", "--set", "codec=raw", "max_steps=12", "--config", "{config}"]
 
@@ -85,4 +87,25 @@ def test_zoo_configs_load_for_every_id() -> None:
     for algo in ("ppo", "a2c"):
         for env_id in ("MAVSN-v0", "MAVSN-Apartments-v0"):
             hyper = load_hyperparameters(f"zoo_configs/{algo}.yml", algo, env_id)
-            assert hyper["learning_rate"] == 1e-4 and hyper["gamma"] == 0.99 and "policy" not in hyper
+            assert hyper["gamma"] == 0.99 and issubclass(resolve_policy(hyper["policy"]), ActorCriticPolicy)
+
+
+def test_config_policy_by_dotted_path(tmp_path: Path) -> None:
+    config = tmp_path / "spatial.yml"
+    config.write_text("MAVSN-v0:\n  policy: sb3_mavsn.policies.SpatialMAVSNPolicy\n  n_steps: 8\n  batch_size: 8\n")
+    out = tmp_path / "run"
+    argv = _argv(out, str(config), "--eval-every", "0")
+    assert run_cli(main, argv) == 0
+    model = PPO.load(out / "model.zip")
+    assert isinstance(model.policy, SpatialMAVSNPolicy)
+    assert json.loads((out / "run.json").read_text())["hyperparameters"]["policy"].endswith("SpatialMAVSNPolicy")
+    assert resolve_policy(None) is MAVSNPolicy
+
+
+@pytest.mark.parametrize("name", ["sb3_mavsn.policies.NoSuchPolicy", "json.dumps", "nodots"])
+def test_bad_policy_name_is_a_one_line_error(name: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    config = tmp_path / "bad.yml"
+    config.write_text(f"MAVSN-v0:\n  policy: {name}\n")
+    assert run_cli(main, ["--timesteps", "8", "--config", str(config), "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert repr(name) in err and "\n" not in err

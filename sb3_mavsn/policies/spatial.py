@@ -1,0 +1,175 @@
+"""``SpatialMAVSNPolicy``: sub-goal logits one per map cell, from a fully convolutional head.
+
+Why: the sub-goal action ``a = u * G + v`` names a cell of the same ``G x G`` grid the map
+observation is pooled to, so "go where the key-object map shows the target" or "go to the
+edge of the explored area" is a local rule on the map. The dense policy
+(:class:`~sb3_mavsn.policies.MAVSNPolicy`, the paper's feature fusion followed by fully
+connected heads) has to learn the map-to-action correspondence cell by cell from reward
+alone; measured, 260k decisions of PPO left it near the random-sub-goal controller. Here
+the actor scores every cell with shared weights instead.
+
+Layout:
+
+* :class:`SpatialMapFeaturesExtractor` keeps the paper's fusion inputs (maps, pose, last
+  action, targets). The map, plus three planes (the agent's own cell and the two cell
+  coordinates), goes through three 3x3 convolutions dilated 1, 2, 4 (receptive field 15
+  cells, the whole room grid), no pooling. Its output is the flattened feature map followed by
+  a global vector: the feature map's mean and max over cells and the pose, last-action and
+  target embeddings.
+* :class:`SpatialHeads` (the policy's ``mlp_extractor``): the actor broadcasts the global
+  vector to every cell, applies two 1x1 convolutions and returns one logit per cell; the critic
+  is a fully connected layer on the global vector.
+* The action net is the identity (the actor's output already is the ``G * G`` logits); the
+  last 1x1 convolution starts with small weights (gain 0.01), as SB3 does for its action net,
+  so the first policy is near uniform.
+"""
+
+from __future__ import annotations
+
+from functools import partial
+from typing import Any
+
+import gymnasium
+import torch
+from stable_baselines3.common.policies import MultiInputActorCriticPolicy
+from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
+from stable_baselines3.common.type_aliases import Schedule
+from torch import nn
+
+from sb3_mavsn.mapping.semantic_map import MAP_CAP
+
+POSITION_PLANES = 3
+"""Planes added to the map: the agent's cell (one-hot) and the row and column coordinates in -1..1."""
+
+
+def _embedding(inputs: int, outputs: int) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(inputs, outputs), nn.ReLU())
+
+
+class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
+    """Per-cell map features (flattened) followed by a global feature vector.
+
+    :param observation_space: the env's Dict observation space (``observation="map"``).
+    :param channels: channels of the three convolutions.
+    :param embed: size of each of the pose, last-action and target embeddings.
+    """
+
+    def __init__(self, observation_space: gymnasium.spaces.Dict, channels: int = 64, embed: int = 64) -> None:
+        spaces = observation_space.spaces
+        missing = {"map", "pose", "last_action", "targets"} - set(spaces)
+        if missing:
+            raise ValueError(
+                f"observation space lacks {sorted(missing)}; SpatialMapFeaturesExtractor needs observation='map'"
+            )
+        map_channels, rows, cols = spaces["map"].shape
+        if rows != cols:
+            raise ValueError(f"map is {rows}x{cols}; SpatialMapFeaturesExtractor needs a square G x G map")
+        self.grid, self.channels = rows, channels
+        self.global_dim = 2 * channels + 3 * embed
+        super().__init__(observation_space, features_dim=channels * rows * cols + self.global_dim)
+        layers: list[nn.Module] = []
+        inputs = map_channels + POSITION_PLANES
+        for dilation in (1, 2, 4):
+            layers += [nn.Conv2d(inputs, channels, 3, padding=dilation, dilation=dilation), nn.ReLU()]
+            inputs = channels
+        self.cnn = nn.Sequential(*layers)
+        self.pose = _embedding(spaces["pose"].shape[0], embed)
+        self.action = _embedding(spaces["last_action"].shape[0], embed)
+        self.targets = _embedding(spaces["targets"].shape[0], embed)
+        coords = torch.linspace(-1.0, 1.0, rows)
+        self.register_buffer("coords", torch.stack(torch.meshgrid(coords, coords, indexing="ij")), persistent=False)
+
+    def position_planes(self, pose: torch.Tensor) -> torch.Tensor:
+        """``(B, 3, G, G)``: the agent's cell one-hot (from pose x, z in -1..1) and the coordinates."""
+        cell = ((pose[:, :2] + 1.0) * 0.5 * self.grid).floor().long().clamp(0, self.grid - 1)
+        own = torch.zeros(pose.shape[0], self.grid * self.grid, device=pose.device)
+        own[torch.arange(pose.shape[0], device=pose.device), cell[:, 0] * self.grid + cell[:, 1]] = 1.0
+        own = own.view(-1, 1, self.grid, self.grid)
+        return torch.cat([own, self.coords.expand(pose.shape[0], -1, -1, -1)], dim=1)
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        maps = observations["map"].float() / MAP_CAP
+        cells = self.cnn(torch.cat([maps, self.position_planes(observations["pose"])], dim=1))
+        pooled = torch.cat([cells.mean(dim=(2, 3)), cells.amax(dim=(2, 3))], dim=1)
+        embeds = [
+            self.pose(observations["pose"]),
+            self.action(observations["last_action"]),
+            self.targets(observations["targets"]),
+        ]
+        return torch.cat([cells.flatten(1), pooled, *embeds], dim=1)
+
+
+class SpatialHeads(nn.Module):
+    """The policy's ``mlp_extractor``: per-cell actor logits and a fully connected critic.
+
+    :param channels: per-cell feature channels of the extractor.
+    :param grid: G.
+    :param global_dim: size of the extractor's global vector.
+    :param hidden: channels of the actor's 1x1 convolution and width of the critic layer.
+    """
+
+    def __init__(self, channels: int, grid: int, global_dim: int, hidden: int = 128) -> None:
+        super().__init__()
+        self.channels, self.grid = channels, grid
+        self.latent_dim_pi = grid * grid
+        self.latent_dim_vf = hidden
+        self.actor = nn.Sequential(nn.Conv2d(channels + global_dim, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, 1, 1))
+        self.critic = nn.Sequential(nn.Linear(global_dim, hidden), nn.ReLU())
+
+    @property
+    def logits(self) -> nn.Conv2d:
+        """The last 1x1 convolution (one logit per cell)."""
+        return self.actor[-1]
+
+    def _split(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        size = self.channels * self.grid * self.grid
+        cells = features[:, :size].view(-1, self.channels, self.grid, self.grid)
+        return cells, features[:, size:]
+
+    def forward(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        return self.forward_actor(features), self.forward_critic(features)
+
+    def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
+        cells, global_vec = self._split(features)
+        broadcast = global_vec[:, :, None, None].expand(-1, -1, self.grid, self.grid)
+        return self.actor(torch.cat([cells, broadcast], dim=1)).flatten(1)
+
+    def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
+        return self.critic(self._split(features)[1])
+
+
+class SpatialMAVSNPolicy(MultiInputActorCriticPolicy):
+    """Actor-critic with one sub-goal logit per map cell (``action_mode="subgoal"``, ``observation="map"``).
+
+    Name it by dotted path (``policy: sb3_mavsn.policies.SpatialMAVSNPolicy``) in a train or
+    RL Zoo YAML. ``features_extractor_kwargs`` go to :class:`SpatialMapFeaturesExtractor`
+    and ``net_arch`` (an int, default 128) sets the heads' width.
+    """
+
+    def __init__(
+        self, observation_space: gymnasium.spaces.Dict, action_space: gymnasium.Space, *args: Any, **kwargs: Any
+    ) -> None:
+        grid = observation_space["map"].shape[-1] if "map" in getattr(observation_space, "spaces", {}) else None
+        if grid is None or not isinstance(action_space, gymnasium.spaces.Discrete) or action_space.n != grid * grid:
+            raise ValueError(
+                f"SpatialMAVSNPolicy needs observation='map' and action_mode='subgoal' (Discrete(G * G)); "
+                f"got {action_space} for {observation_space}"
+            )
+        kwargs.setdefault("features_extractor_class", SpatialMapFeaturesExtractor)
+        kwargs.setdefault("net_arch", 128)
+        super().__init__(observation_space, action_space, *args, **kwargs)
+
+    def _build_mlp_extractor(self) -> None:
+        extractor = self.features_extractor
+        assert isinstance(extractor, SpatialMapFeaturesExtractor)
+        if not isinstance(self.net_arch, int) or self.net_arch < 1:
+            raise ValueError(f"net_arch is {self.net_arch!r}; SpatialMAVSNPolicy expects a positive int width")
+        self.mlp_extractor = SpatialHeads(extractor.channels, extractor.grid, extractor.global_dim, self.net_arch)
+
+    def _build(self, lr_schedule: Schedule) -> None:
+        super()._build(lr_schedule)
+        self.action_net = nn.Identity()
+        if self.ortho_init:
+            assert isinstance(self.mlp_extractor, SpatialHeads)
+            self.mlp_extractor.logits.apply(partial(self.init_weights, gain=0.01))
+        self.optimizer = self.optimizer_class(self.parameters(), lr=lr_schedule(1), **self.optimizer_kwargs)  # type: ignore[call-arg]
