@@ -16,9 +16,11 @@ Layout:
   cells, the whole room grid), no pooling. Its output is the flattened feature map followed by
   a global vector: the feature map's mean and max over cells and the pose, last-action and
   target embeddings.
-* :class:`SpatialHeads` (the policy's ``mlp_extractor``): the actor broadcasts the global
-  vector to every cell, applies two 1x1 convolutions and returns one logit per cell; the critic
-  is a fully connected layer on the global vector.
+* :class:`SpatialHeads` (the policy's ``mlp_extractor``): the actor adds a projection of the
+  global vector to a 1x1 convolution of every cell's features (a 1x1 convolution over the
+  cell features concatenated with the broadcast global vector, computed without the broadcast),
+  then a second 1x1 convolution gives one logit per cell; the critic is a fully connected layer
+  on the global vector.
 * The action net is the identity (the actor's output already is the ``G * G`` logits); the
   last 1x1 convolution starts with small weights (gain 0.01), as SB3 does for its action net,
   so the first policy is near uniform.
@@ -54,7 +56,7 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
     :param embed: size of each of the pose, last-action and target embeddings.
     """
 
-    def __init__(self, observation_space: gymnasium.spaces.Dict, channels: int = 64, embed: int = 64) -> None:
+    def __init__(self, observation_space: gymnasium.spaces.Dict, channels: int = 32, embed: int = 64) -> None:
         spaces = observation_space.spaces
         missing = {"map", "pose", "last_action", "targets"} - set(spaces)
         if missing:
@@ -108,18 +110,15 @@ class SpatialHeads(nn.Module):
     :param hidden: channels of the actor's 1x1 convolution and width of the critic layer.
     """
 
-    def __init__(self, channels: int, grid: int, global_dim: int, hidden: int = 128) -> None:
+    def __init__(self, channels: int, grid: int, global_dim: int, hidden: int = 64) -> None:
         super().__init__()
         self.channels, self.grid = channels, grid
         self.latent_dim_pi = grid * grid
         self.latent_dim_vf = hidden
-        self.actor = nn.Sequential(nn.Conv2d(channels + global_dim, hidden, 1), nn.ReLU(), nn.Conv2d(hidden, 1, 1))
+        self.actor_cells = nn.Conv2d(channels, hidden, 1)
+        self.actor_global = nn.Linear(global_dim, hidden)
+        self.logits = nn.Conv2d(hidden, 1, 1)
         self.critic = nn.Sequential(nn.Linear(global_dim, hidden), nn.ReLU())
-
-    @property
-    def logits(self) -> nn.Conv2d:
-        """The last 1x1 convolution (one logit per cell)."""
-        return self.actor[-1]
 
     def _split(self, features: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         size = self.channels * self.grid * self.grid
@@ -131,8 +130,8 @@ class SpatialHeads(nn.Module):
 
     def forward_actor(self, features: torch.Tensor) -> torch.Tensor:
         cells, global_vec = self._split(features)
-        broadcast = global_vec[:, :, None, None].expand(-1, -1, self.grid, self.grid)
-        return self.actor(torch.cat([cells, broadcast], dim=1)).flatten(1)
+        hidden = torch.relu(self.actor_cells(cells) + self.actor_global(global_vec)[:, :, None, None])
+        return self.logits(hidden).flatten(1)
 
     def forward_critic(self, features: torch.Tensor) -> torch.Tensor:
         return self.critic(self._split(features)[1])
@@ -143,7 +142,7 @@ class SpatialMAVSNPolicy(MultiInputActorCriticPolicy):
 
     Name it by dotted path (``policy: sb3_mavsn.policies.SpatialMAVSNPolicy``) in a train or
     RL Zoo YAML. ``features_extractor_kwargs`` go to :class:`SpatialMapFeaturesExtractor`
-    and ``net_arch`` (an int, default 128) sets the heads' width.
+    and ``net_arch`` (an int, default 64) sets the heads' width.
     """
 
     def __init__(
@@ -156,7 +155,7 @@ class SpatialMAVSNPolicy(MultiInputActorCriticPolicy):
                 f"got {action_space} for {observation_space}"
             )
         kwargs.setdefault("features_extractor_class", SpatialMapFeaturesExtractor)
-        kwargs.setdefault("net_arch", 128)
+        kwargs.setdefault("net_arch", 64)
         super().__init__(observation_space, action_space, *args, **kwargs)
 
     def _build_mlp_extractor(self) -> None:

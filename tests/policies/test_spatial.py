@@ -56,9 +56,7 @@ def test_logits_are_local_a_map_change_moves_nearby_logits_most() -> None:
     obs, _ = env.reset(seed=2)
     policy = SpatialMAVSNPolicy(env.observation_space("agent_0"), env.action_space("agent_0"), lambda _: 1e-4)
     with torch.no_grad():
-        for conv in policy.mlp_extractor.actor:  # a larger last layer so the change is far above float noise
-            if isinstance(conv, torch.nn.Conv2d):
-                conv.weight.normal_()
+        policy.mlp_extractor.logits.weight.normal_()  # a larger last layer, so the change is far above noise
         base = policy.get_distribution(_batch(obs["agent_0"])).distribution.logits
         changed = {k: v.copy() for k, v in obs["agent_0"].items()}
         changed["map"][-2, 0, 0] = 4  # a target seen in the corner cell
