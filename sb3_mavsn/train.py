@@ -24,6 +24,7 @@ the run folder.
 from __future__ import annotations
 
 import argparse
+import functools
 import importlib
 import json
 import os
@@ -220,11 +221,17 @@ def train(
     progress: bool = True,
     options: dict[str, Any] | None = None,
     command: str | None = None,
+    imitate_decisions: int = 0,
+    imitate_rounds: int = 2,
+    imitate_epochs: int = 6,
 ) -> BaseAlgorithm:
     """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
 
     ``out/run.json`` is written at the end (and on Ctrl-C) with ``command`` (the command line
     that ran this session) appended to those of earlier sessions and the wall time added to theirs.
+    ``imitate_decisions > 0`` warm-starts a new model by imitating the env's privileged teacher
+    (:func:`sb3_mavsn.policies.imitation.imitate`, ``imitate_rounds`` DAgger rounds of that many
+    decisions, ``imitate_epochs`` epochs each) on the training tasks before PPO or A2C starts.
     """
     started = time.monotonic()
     if algo not in ALGOS:
@@ -249,6 +256,14 @@ def train(
     else:
         arguments = {k: v for k, v in hyper.items() if k != "policy"}
         model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
+    imitation = previous.get("imitation", [])
+    if imitate_decisions and checkpoint is None:
+        from sb3_mavsn.policies.imitation import imitate
+
+        log = functools.partial(print, file=sys.stderr, flush=True)
+        imitation = imitate(
+            model, env_id, num_agents, imitate_decisions, imitate_rounds, imitate_epochs, seed, log, **training
+        )
     evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
     callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
 
@@ -262,6 +277,7 @@ def train(
             "options": options,
             "timesteps": model.num_timesteps,
             "hyperparameters": previous.get("hyperparameters", hyper),  # a resumed model keeps its own
+            "imitation": imitation,
             "commands": [*previous.get("commands", []), *([command] if command else [])],
             "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
         }
@@ -330,6 +346,11 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--final-eval-episodes", type=int, default=20, help="test tasks of the final table (0 disables it)"
     )
+    parser.add_argument(
+        "--imitate-decisions", type=int, default=0, help="warm start: decisions per DAgger round (0: none)"
+    )
+    parser.add_argument("--imitate-rounds", type=int, default=2, help="DAgger rounds (the teacher plays the first)")
+    parser.add_argument("--imitate-epochs", type=int, default=6, help="cloning epochs after each round")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options")
     return parser
 
@@ -345,7 +366,8 @@ def main(argv: list[str] | None = None) -> int:
         model = train(
             args.algo, args.env, args.agents, args.timesteps, args.seed, args.n_envs, args.config, args.out,
             args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, options,
-            shlex.join(["python", "-m", "sb3_mavsn.train", *argv]),
+            shlex.join(["python", "-m", "sb3_mavsn.train", *argv]), args.imitate_decisions, args.imitate_rounds,
+            args.imitate_epochs,
         )  # fmt: skip
     except KeyboardInterrupt:
         return 130

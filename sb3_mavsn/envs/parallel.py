@@ -309,6 +309,19 @@ class MAVSNParallelEnv(ParallelEnv):
         gz = int((v + 0.5) * cells_per_subgoal)
         return min(gx, nx - 1), min(gz, nz - 1)
 
+    def teacher_subgoal(self, agent: str) -> int:
+        """Privileged sub-goal: the cell holding the nearest point (geodesic, in the real scene) from which
+        an unfound target is near; the agent's own cell when there is none. Not an observation: the
+        teacher of :mod:`sb3_mavsn.policies.imitation`."""
+        sim = self._sim
+        if sim is None or agent not in self.possible_agents:
+            raise ValueError(f"teacher_subgoal({agent!r}): expected one of {self.possible_agents} after reset()")
+        pose = sim.poses[self.possible_agents.index(agent)]
+        point = self._fields.nearest_target_point(pose.gx, pose.gz) or (pose.gx, pose.gz)
+        cells_per_subgoal = round(SUBGOAL_CELL / GRID_SIZE)
+        u, v = (min(c // cells_per_subgoal, self.config.grid - 1) for c in point)
+        return u * self.config.grid + v
+
     # ------------------------------------------------------------------- step
     def step(self, actions: dict[str, int]) -> tuple[dict, dict, dict, dict, dict]:
         """One decision per agent (see the module docstring)."""

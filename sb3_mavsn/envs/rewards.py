@@ -43,6 +43,7 @@ class DistanceFields:
                     near |= dx * dx + dz * dz < FOUND_DISTANCE**2
             self._near[name] = near & free
         self._targets = tuple(targets)
+        self._remaining = self._targets
         self._related = tuple(r for r in related if r not in self._targets)
         free_x, free_z = np.nonzero(free)
         self._free_points = np.stack([free_x, free_z], axis=1)
@@ -63,7 +64,8 @@ class DistanceFields:
     def update_found(self, found: Iterable[str]) -> None:
         """Recompute the target field without the targets found so far."""
         done = set(found)
-        self.to_field = self._field([t for t in self._targets if t not in done])
+        self._remaining = tuple(t for t in self._targets if t not in done)
+        self.to_field = self._field(self._remaining)
 
     def snap(self, gx: int, gz: int) -> tuple[int, int]:
         """The free grid point nearest (Euclidean) to ``(gx, gz)``."""
@@ -82,3 +84,21 @@ class DistanceFields:
         """``(dis_to, dis_ko)`` in metres of the (snapped) grid point."""
         point = self.snap(gx, gz)
         return self._value(self.to_field, point), self._value(self.ko_field, point)
+
+    def nearest_target_point(self, gx: int, gz: int) -> tuple[int, int] | None:
+        """The free grid point nearest (geodesically) to ``(gx, gz)`` from which an unfound target is near.
+
+        Privileged (it reads the real scene): the teacher of :mod:`sb3_mavsn.policies.imitation`.
+        ``None`` when every target is found or none can be reached.
+        """
+        sources = np.zeros(self.free.shape, dtype=bool)
+        for name in self._remaining:
+            sources |= self._near[name]
+        start = np.zeros(self.free.shape, dtype=bool)
+        start[self.snap(gx, gz)] = True
+        steps = geodesic_steps(self.free, start)
+        reachable = sources & (steps >= 0)
+        if not reachable.any():
+            return None
+        point = np.unravel_index(int(np.argmin(np.where(reachable, steps, np.iinfo(steps.dtype).max))), steps.shape)
+        return int(point[0]), int(point[1])

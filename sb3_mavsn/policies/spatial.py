@@ -11,8 +11,10 @@ the actor scores every cell with shared weights instead.
 Layout:
 
 * :class:`SpatialMapFeaturesExtractor` keeps the paper's fusion inputs (maps, pose, last
-  action, targets). The map, plus three planes (the agent's own cell and the two cell
-  coordinates), goes through three 3x3 convolutions dilated 1, 2, 4 (receptive field 15
+  action, targets). The map, plus five planes (the remaining targets: the key-object map's
+  target layer keeps found targets, the class channels of the still-unfound categories do not;
+  the agent's own cell, every cell's distance from it, and the two cell coordinates), goes
+  through three 3x3 convolutions dilated 1, 2, 4 (receptive field 15
   cells, the whole room grid), no pooling. Its output is the flattened feature map followed by
   a global vector: the feature map's mean and max over cells and the pose, last-action and
   target embeddings.
@@ -40,8 +42,10 @@ from torch import nn
 
 from sb3_mavsn.mapping.semantic_map import MAP_CAP
 
-POSITION_PLANES = 3
-"""Planes added to the map: the agent's cell (one-hot) and the row and column coordinates in -1..1."""
+EXTRA_PLANES = 5
+"""Planes added to the map: the remaining targets (the class channels of the categories still in
+``targets``, max over them), the agent's cell (one-hot), every cell's distance from it (in map
+sides) and the row and column coordinates of the cell centres in -1..1."""
 
 
 def _embedding(inputs: int, outputs: int) -> nn.Sequential:
@@ -70,7 +74,7 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
         self.global_dim = 2 * channels + 3 * embed
         super().__init__(observation_space, features_dim=channels * rows * cols + self.global_dim)
         layers: list[nn.Module] = []
-        inputs = map_channels + POSITION_PLANES
+        inputs = map_channels + EXTRA_PLANES
         for dilation in (1, 2, 4):
             layers += [nn.Conv2d(inputs, channels, 3, padding=dilation, dilation=dilation), nn.ReLU()]
             inputs = channels
@@ -78,20 +82,26 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
         self.pose = _embedding(spaces["pose"].shape[0], embed)
         self.action = _embedding(spaces["last_action"].shape[0], embed)
         self.targets = _embedding(spaces["targets"].shape[0], embed)
-        coords = torch.linspace(-1.0, 1.0, rows)
+        coords = (torch.arange(rows) + 0.5) * (2.0 / rows) - 1.0  # cell centres, as the pose scales x and z
         self.register_buffer("coords", torch.stack(torch.meshgrid(coords, coords, indexing="ij")), persistent=False)
 
     def position_planes(self, pose: torch.Tensor) -> torch.Tensor:
-        """``(B, 3, G, G)``: the agent's cell one-hot (from pose x, z in -1..1) and the coordinates."""
+        """``(B, 4, G, G)``: the agent's cell one-hot (from pose x, z in -1..1), distance, coordinates."""
         cell = ((pose[:, :2] + 1.0) * 0.5 * self.grid).floor().long().clamp(0, self.grid - 1)
         own = torch.zeros(pose.shape[0], self.grid * self.grid, device=pose.device)
         own[torch.arange(pose.shape[0], device=pose.device), cell[:, 0] * self.grid + cell[:, 1]] = 1.0
         own = own.view(-1, 1, self.grid, self.grid)
-        return torch.cat([own, self.coords.expand(pose.shape[0], -1, -1, -1)], dim=1)
+        centre = (cell.float() + 0.5) * (2.0 / self.grid) - 1.0
+        coords = self.coords.expand(pose.shape[0], -1, -1, -1)
+        distance = (coords - centre[:, :, None, None]).square().sum(dim=1, keepdim=True).sqrt() * 0.5
+        return torch.cat([own, distance, coords], dim=1)
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         maps = observations["map"].float() / MAP_CAP
-        cells = self.cnn(torch.cat([maps, self.position_planes(observations["pose"])], dim=1))
+        targets = observations["targets"]
+        remaining = (maps[:, : targets.shape[1]] * targets[:, :, None, None]).amax(dim=1, keepdim=True)
+        planes = [maps, remaining, self.position_planes(observations["pose"])]
+        cells = self.cnn(torch.cat(planes, dim=1))
         pooled = torch.cat([cells.mean(dim=(2, 3)), cells.amax(dim=(2, 3))], dim=1)
         embeds = [
             self.pose(observations["pose"]),

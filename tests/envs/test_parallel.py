@@ -391,6 +391,33 @@ def test_primitive_reward_is_alpha_times_the_drop_in_geodesic_target_distance() 
     assert changed >= 4
 
 
+@pytest.mark.parametrize("task_index", [3, 6, 40])
+def test_teacher_subgoal_is_the_cell_of_the_nearest_point_where_a_target_is_near(task_index: int) -> None:
+    env = make(2)
+    _, infos = env.reset(options={"task_index": task_index})
+    scene = load_scene("rooms", env.task.scene)
+    free = reachable_mask(scene)
+    near = _near_mask(scene, free, env.task.targets)
+    for agent in env.possible_agents:
+        pose = infos[agent]["pose"]
+        start = np.zeros(free.shape, dtype=bool)
+        start[pose.gx, pose.gz] = True
+        walk = _bfs_metres(free, start)
+        best = walk[near & (walk >= 0)].min()
+        u, v = divmod(env.teacher_subgoal(agent), env.config.grid)
+        cell = (slice(2 * u, 2 * u + 2), slice(2 * v, 2 * v + 2))  # a 0.5 m cell holds 2 x 2 grid points
+        assert (near[cell] & (walk[cell] == best)).any()
+
+
+def test_teacher_subgoal_needs_a_reset_and_a_known_agent() -> None:
+    env = make(1)
+    with pytest.raises(ValueError, match="after reset"):
+        env.teacher_subgoal("agent_0")
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match="'agent_7'"):
+        env.teacher_subgoal("agent_7")
+
+
 def test_without_the_prior_beta_has_no_effect_and_with_it_beta_matters() -> None:
     walk = [A.MOVE_AHEAD, A.MOVE_AHEAD, A.ROTATE_RIGHT, A.MOVE_AHEAD, A.MOVE_AHEAD, A.ROTATE_LEFT, A.MOVE_AHEAD]
 

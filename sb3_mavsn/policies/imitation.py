@@ -1,0 +1,208 @@
+"""Imitation of a privileged teacher: a warm start for PPO (``train --imitate-decisions``).
+
+Why: from a uniform start, PPO with the paper's reward learned little in 260k decisions on
+two CPU cores (the policy stayed near the random-sub-goal controller, see the README). The
+env knows the real scene, so it can name, for every agent, the sub-goal that a perfectly
+informed agent would take (:meth:`MAVSNParallelEnv.teacher_subgoal`: the cell of the nearest
+point from which an unfound target is near). The policy sees only its own observation, so
+cloning the teacher teaches it to read the maps: head for a target on the key-object map, and
+otherwise for where the prior and the explored area say targets are likely.
+
+The data follow DAgger (Ross et al., 2011): the first round is played by the teacher with a
+fraction ``noise`` of uniformly random sub-goals (so that recovering from off-path states is in
+the data), later rounds by the policy itself (actions sampled), always labelled by the teacher.
+:func:`collect_demonstrations` keeps, per agent decision, the observation, the teacher's
+sub-goal and the discounted return of the paper's reward from there (decisions of agents that
+know every target is found are left out: their action does not matter). :func:`clone` fits
+the policy's action log-likelihood to the labels and its value to the returns, so that PPO's
+first advantages are not noise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from stable_baselines3.common.policies import ActorCriticPolicy
+from torch.nn import functional
+
+import sb3_mavsn
+from sb3_mavsn.evaluate import PolicyController
+
+
+@dataclass(frozen=True)
+class Demonstrations:
+    """Stacked agent decisions: observations by key, the teacher's sub-goals, discounted returns."""
+
+    observations: dict[str, np.ndarray]
+    actions: np.ndarray
+    returns: np.ndarray
+
+    def __len__(self) -> int:
+        return len(self.actions)
+
+
+def _discounted(rewards: list[float], gamma: float) -> list[float]:
+    out, running = [], 0.0
+    for reward in reversed(rewards):
+        running = reward + gamma * running
+        out.append(running)
+    return out[::-1]
+
+
+def collect_demonstrations(
+    env_id: str,
+    num_agents: int,
+    decisions: int,
+    seed: int = 0,
+    gamma: float = 0.99,
+    student: Any = None,
+    noise: float = 0.2,
+    **options: Any,
+) -> Demonstrations:
+    """At least ``decisions`` agent decisions on random tasks of the env's task set, labelled by the teacher.
+
+    :param student: an SB3 model that acts (sampled actions); ``None``: the teacher acts.
+    :param noise: with ``student=None``, the fraction of uniformly random sub-goals.
+
+    Task ``k`` of the run is drawn from a generator seeded with ``seed`` and played with seed
+    ``seed + k``, so the same arguments give the same demonstrations.
+
+    :raises ValueError: for an unknown env or option, ``decisions < 1``, a noise outside 0..1,
+        or an env without sub-goal actions and map observations.
+    """
+    if isinstance(decisions, bool) or not isinstance(decisions, int) or decisions < 1:
+        raise ValueError(f"decisions is {decisions!r}; expected a positive integer")
+    if not 0.0 <= noise <= 1.0:
+        raise ValueError(f"noise is {noise!r}; expected a fraction in 0..1")
+    env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
+    if env.config.action_mode != "subgoal" or env.config.observation != "map":
+        raise ValueError("imitation needs action_mode='subgoal' and observation='map' (the teacher names sub-goals)")
+    actor = PolicyController(student) if student is not None else None
+    rng = np.random.default_rng(seed)
+    names = list(env.possible_agents)
+    observations: dict[str, list[np.ndarray]] = {}
+    actions: list[int] = []
+    returns: list[float] = []
+    episode = 0
+    while len(actions) < decisions:
+        if actor is not None:
+            actor.reset(seed + episode)
+        obs, _ = env.reset(seed=seed + episode, options={"task_index": int(rng.integers(env.num_tasks))})
+        trajectories: list[list[tuple[dict[str, np.ndarray], int, float]]] = [[] for _ in names]
+        while env.agents:
+            labels = {name: env.teacher_subgoal(name) for name in names}
+            if actor is not None:
+                chosen = {name: actor.act(a, obs[name]) for a, name in enumerate(names)}
+            else:
+                chosen = {
+                    name: int(rng.integers(env.action_space(name).n)) if rng.random() < noise else labels[name]
+                    for name in names
+                }
+            following, rewards, _, _, _ = env.step(chosen)
+            for a, name in enumerate(names):
+                if obs[name]["targets"].any():
+                    trajectories[a].append((obs[name], labels[name], rewards[name]))
+            obs = following
+        for steps in trajectories:
+            for (observation, label, _), value in zip(steps, _discounted([s[2] for s in steps], gamma), strict=True):
+                for key, array in observation.items():
+                    observations.setdefault(key, []).append(array)
+                actions.append(label)
+                returns.append(value)
+        episode += 1
+    env.close()
+    return Demonstrations(
+        {key: np.stack(arrays) for key, arrays in observations.items()},
+        np.asarray(actions, dtype=np.int64),
+        np.asarray(returns, dtype=np.float32),
+    )
+
+
+def clone(
+    policy: ActorCriticPolicy,
+    demonstrations: Demonstrations,
+    epochs: int = 4,
+    batch_size: int = 256,
+    learning_rate: float = 3e-3,
+    value_weight: float = 0.5,
+    seed: int = 0,
+) -> dict[str, float]:
+    """Fit ``policy`` to the demonstrations (cross-entropy on actions + ``value_weight`` x value MSE).
+
+    Returns the last epoch's mean ``action_loss``, ``value_loss`` and the ``accuracy`` of the
+    policy's most probable action on the demonstrations.
+
+    :raises ValueError: for ``epochs`` or ``batch_size`` below 1 or empty demonstrations.
+    """
+    for name, value in (("epochs", epochs), ("batch_size", batch_size), ("demonstrations", len(demonstrations))):
+        if value < 1:
+            raise ValueError(f"{name} is {value!r}; expected at least 1")
+    rng = np.random.default_rng(seed)
+    optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
+    policy.set_training_mode(True)
+    stats: dict[str, float] = {}
+    for _ in range(epochs):
+        order = rng.permutation(len(demonstrations))
+        totals = np.zeros(3)
+        for start in range(0, len(order), batch_size):
+            index = order[start : start + batch_size]
+            batch = {k: torch.as_tensor(v[index], device=policy.device) for k, v in demonstrations.observations.items()}
+            actions = torch.as_tensor(demonstrations.actions[index], device=policy.device)
+            returns = torch.as_tensor(demonstrations.returns[index], device=policy.device)
+            latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(batch))
+            logits = policy.action_net(latent_pi)
+            action_loss = functional.cross_entropy(logits, actions)
+            value_loss = functional.mse_loss(policy.value_net(latent_vf).flatten(), returns)
+            optimizer.zero_grad()
+            (action_loss + value_weight * value_loss).backward()
+            optimizer.step()
+            accuracy = (logits.argmax(dim=1) == actions).float().mean()
+            totals += len(index) * np.array([action_loss.item(), value_loss.item(), accuracy.item()])
+        stats = dict(zip(("action_loss", "value_loss", "accuracy"), (totals / len(order)).tolist(), strict=True))
+    policy.set_training_mode(False)
+    return stats
+
+
+def imitate(
+    model: Any,
+    env_id: str,
+    num_agents: int,
+    decisions: int,
+    rounds: int = 2,
+    epochs: int = 6,
+    seed: int = 0,
+    log: Any = None,
+    **options: Any,
+) -> list[dict[str, float]]:
+    """DAgger: ``rounds`` rounds of ``decisions`` labelled decisions each (the teacher plays the first,
+    ``model`` the others), the policy cloned on all data so far after each; returns each round's stats.
+
+    :param log: ``print``-like callable for one line per round (``None``: silent).
+    :raises ValueError: for ``rounds < 1`` and what :func:`collect_demonstrations` rejects.
+    """
+    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
+        raise ValueError(f"rounds is {rounds!r}; expected a positive integer")
+    data: Demonstrations | None = None
+    history = []
+    for round_index in range(rounds):
+        student = model if round_index else None
+        new = collect_demonstrations(
+            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, **options
+        )
+        data = new if data is None else _concatenate(data, new)
+        stats = {"round": round_index, "decisions": len(data), **clone(model.policy, data, epochs, seed=seed)}
+        history.append(stats)
+        if log is not None:
+            log(f"imitation round {round_index}: " + ", ".join(f"{k} {v:.4g}" for k, v in stats.items()))
+    return history
+
+
+def _concatenate(first: Demonstrations, second: Demonstrations) -> Demonstrations:
+    return Demonstrations(
+        {k: np.concatenate([v, second.observations[k]]) for k, v in first.observations.items()},
+        np.concatenate([first.actions, second.actions]),
+        np.concatenate([first.returns, second.returns]),
+    )

@@ -1,0 +1,97 @@
+"""Imitation of the privileged teacher: demonstrations, cloning, DAgger rounds, the train flag, bad input."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from stable_baselines3 import PPO
+
+import sb3_mavsn
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.policies import SpatialMAVSNPolicy
+from sb3_mavsn.policies.imitation import _discounted, clone, collect_demonstrations, imitate
+from sb3_mavsn.train import main
+
+SHORT = {"max_steps": 30, "task_range": (0, 50)}
+
+
+@pytest.fixture(scope="module")
+def model() -> PPO:
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=2, n_envs=1, seed=0, **SHORT)
+    return PPO(SpatialMAVSNPolicy, vec, n_steps=8, batch_size=8, n_epochs=1, seed=0)
+
+
+def test_discounted_returns() -> None:
+    assert _discounted([1.0, 1.0, 1.0], 0.5) == [1.75, 1.5, 1.0]
+
+
+def test_demonstrations_are_reproducible_and_only_of_agents_with_targets_left() -> None:
+    first = collect_demonstrations("MAVSN-v0", 2, 40, seed=3, **SHORT)
+    second = collect_demonstrations("MAVSN-v0", 2, 40, seed=3, **SHORT)
+    assert len(first) >= 40
+    assert np.array_equal(first.actions, second.actions) and np.array_equal(first.returns, second.returns)
+    assert all(np.array_equal(v, second.observations[k]) for k, v in first.observations.items())
+    assert first.observations["targets"].any(axis=1).all()
+    space = sb3_mavsn.parallel_env("MAVSN-v0").observation_space("agent_0")
+    assert first.observations["map"].shape[1:] == space["map"].shape
+    assert first.actions.min() >= 0 and first.actions.max() < 16 * 16
+
+
+def test_labels_are_the_teachers_whoever_acts(model: PPO) -> None:
+    """The student plays differently from the noisy teacher, yet every label is a teacher sub-goal."""
+    taught = collect_demonstrations("MAVSN-v0", 2, 30, seed=5, **SHORT)
+    played = collect_demonstrations("MAVSN-v0", 2, 30, seed=5, student=model, **SHORT)
+    assert len(played) >= 30
+    assert not np.array_equal(taught.observations["pose"][:30], played.observations["pose"][:30])
+    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=2, **SHORT)
+    env.reset(seed=5, options={"task_index": int(np.random.default_rng(5).integers(env.num_tasks))})
+    assert played.actions[0] == env.teacher_subgoal("agent_0")
+
+
+def test_cloning_fits_the_labels() -> None:
+    data = collect_demonstrations("MAVSN-v0", 1, 60, seed=1, **SHORT)
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **SHORT)
+    policy = PPO(SpatialMAVSNPolicy, vec, n_steps=8, batch_size=8, seed=0).policy
+    before = clone(policy, data, epochs=1, batch_size=32)
+    after = clone(policy, data, epochs=40, batch_size=32)
+    assert after["action_loss"] < before["action_loss"] and after["value_loss"] < before["value_loss"]
+    assert after["accuracy"] > 0.8
+
+
+def test_dagger_rounds_add_data_and_the_train_flag_records_them(tmp_path: Path) -> None:
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **SHORT)
+    fresh = PPO(SpatialMAVSNPolicy, vec, n_steps=8, batch_size=8, seed=0)
+    lines: list[str] = []
+    history = imitate(fresh, "MAVSN-v0", 1, 20, rounds=2, epochs=1, log=lines.append, **SHORT)
+    assert [h["round"] for h in history] == [0, 1] and history[1]["decisions"] > history[0]["decisions"] >= 20
+    assert len(lines) == 2 and lines[0].startswith("imitation round 0:")
+    config = tmp_path / "spatial.yml"
+    config.write_text("MAVSN-v0:\n  policy: sb3_mavsn.policies.SpatialMAVSNPolicy\n  n_steps: 8\n  batch_size: 8\n")
+    out = tmp_path / "run"
+    argv = ["--agents", "1", "--n-envs", "1", "--timesteps", "8", "--config", str(config), "--out", str(out),
+            "--eval-every", "0", "--final-eval-episodes", "0", "--imitate-decisions", "16", "--imitate-rounds", "2",
+            "--imitate-epochs", "1", "--set", "max_steps=20"]  # fmt: skip
+    assert run_cli(main, argv) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert [r["round"] for r in record["imitation"]] == [0, 1]
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "named"),
+    [
+        ({"decisions": 0}, "decisions is 0"),
+        ({"decisions": 5, "noise": 1.5}, "noise is 1.5"),
+        ({"decisions": 5, "action_mode": "primitive"}, "action_mode='subgoal'"),
+    ],
+)
+def test_bad_input_names_the_value(kwargs: dict, named: str) -> None:
+    with pytest.raises(ValueError, match=named):
+        collect_demonstrations("MAVSN-v0", 1, **kwargs)
+
+
+def test_imitate_rejects_zero_rounds(model: PPO) -> None:
+    with pytest.raises(ValueError, match="rounds is 0"):
+        imitate(model, "MAVSN-v0", 2, 5, rounds=0)
