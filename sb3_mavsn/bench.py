@@ -9,7 +9,8 @@ after warm-up, and print one JSON object with ``--json`` (else one ``key: value`
   nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents: oracle and learned segmentation
   (raw maps), and oracle segmentation with the autoencoder codec.
-- ``train``: PPO agent decisions/s end to end (3 agents x 2 copies, all cores).
+- ``train``: PPO agent decisions/s end to end (3 agents x 2 copies, all cores) with the
+  ``SpatialMAVSNPolicy`` of ``zoo_configs/ppo.yml`` and, as ``..._dense``, with ``MAVSNPolicy``.
 """
 
 from __future__ import annotations
@@ -58,9 +59,13 @@ def _env() -> dict:
 
 
 def _train() -> dict:
+    from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
     from sb3_mavsn.policies.benchmark import ppo_decisions_per_second
 
-    return {"ppo_agent_decisions_per_s": round(ppo_decisions_per_second(), 1)}
+    return {
+        "ppo_agent_decisions_per_s": round(ppo_decisions_per_second(SpatialMAVSNPolicy), 1),
+        "ppo_agent_decisions_per_s_dense": round(ppo_decisions_per_second(MAVSNPolicy), 1),
+    }
 
 
 BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "perception": _perception, "env": _env, "train": _train}

@@ -4,16 +4,24 @@ from __future__ import annotations
 
 import time
 
+from stable_baselines3.common.policies import ActorCriticPolicy
+
 import sb3_mavsn
 from sb3_mavsn.policies.policy import MAVSNPolicy
 
 
-def ppo_decisions_per_second(num_agents: int = 3, n_envs: int = 2, rollouts: int = 4, seed: int = 0) -> float:
-    """Decisions/s of ``PPO(MAVSNPolicy)`` on ``MAVSN-v0`` with the zoo config's rollout shape."""
+def ppo_decisions_per_second(
+    policy: type[ActorCriticPolicy] = MAVSNPolicy,
+    num_agents: int = 3,
+    n_envs: int = 2,
+    rollouts: int = 4,
+    seed: int = 0,
+) -> float:
+    """Decisions/s of ``PPO(policy)`` on ``MAVSN-v0`` with the zoo config's rollout shape."""
     from stable_baselines3 import PPO
 
     vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=num_agents, n_envs=n_envs, seed=seed)
-    model = PPO(MAVSNPolicy, vec, n_steps=64, batch_size=128, n_epochs=4, learning_rate=1e-4, seed=seed)
+    model = PPO(policy, vec, n_steps=64, batch_size=128, n_epochs=4, learning_rate=1e-4, seed=seed)
     per_rollout = 64 * vec.num_envs
     model.learn(per_rollout)  # warm-up: JIT compilation and scene generation
     start = time.perf_counter()

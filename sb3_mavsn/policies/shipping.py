@@ -123,6 +123,7 @@ def model_card(
     """``MODEL_CARD.md``: what the shipped file is, how it was trained, its settings and optional results."""
     algo = type(model).__name__
     optimizer = type(model.policy.optimizer).__name__
+    policy = type(model.policy).__name__
     options = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in record["options"].items()) or "none (registered defaults)"
     wall = record["wall_time_s"]
     slots = record["agents"] * record["n_envs"]
@@ -141,7 +142,7 @@ def model_card(
     lines = [
         f"# Shipped {algo} policy: model card",
         "",
-        f"`{PRETRAINED_MODEL.name}` is a Stable-Baselines3 {algo} model: one `MAVSNPolicy` shared by every",
+        f"`{PRETRAINED_MODEL.name}` is a Stable-Baselines3 {algo} model: one `{policy}` shared by every",
         f"agent. Load it with `python -m sb3_mavsn.evaluate --model {PRETRAINED}`,",
         f'`sb3_mavsn.evaluate.load_model("{PRETRAINED}")` or `PolicyController("{PRETRAINED}")`. The',
         f"{optimizer} state was dropped when it was shipped (`python -m sb3_mavsn.policies.shipping`), so",
@@ -165,6 +166,22 @@ def model_card(
         "|---|---|",
         *(f"| `{name}` | `{value}` |" for name, value in hyperparameters(model).items()),
     ]
+    if record.get("imitation"):
+        lines += [
+            "",
+            "## Imitation warm start",
+            "",
+            "DAgger rounds of the privileged teacher before RL (`--imitate-decisions`, see",
+            "`sb3_mavsn/policies/imitation.py`); decisions so far, and the clone's fit after the round:",
+            "",
+            "| round | decisions | action loss | value loss | accuracy |",
+            "|---:|---:|---:|---:|---:|",
+            *(
+                f"| {r['round']} | {r['decisions']:,} | {r['action_loss']:.3f} | {r['value_loss']:.3f} "
+                f"| {r['accuracy']:.3f} |"
+                for r in record["imitation"]
+            ),
+        ]
     if notes:
         lines += ["", "## Results", "", notes.strip()]
     return "\n".join(lines) + "\n"
