@@ -13,7 +13,7 @@ from stable_baselines3 import PPO
 
 import sb3_mavsn
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.policies.shipping import CARD, main, ship
+from sb3_mavsn.policies.shipping import CARD, main, model_card, ship
 from sb3_mavsn.train import train
 
 OPTIONS = {"codec": "raw", "max_steps": 12}
@@ -93,3 +93,16 @@ def test_bad_input_is_a_one_line_error(
     err = capsys.readouterr().err.strip()
     assert named in err and "\n" not in err
     assert not (tmp_path / "out").exists()
+
+
+def test_model_card_names_the_policy_class_and_lists_imitation_rounds(run: Path) -> None:
+    model = PPO.load(run / "model.zip", device="cpu")
+    record = json.loads((run / "run.json").read_text())
+    assert "Imitation" not in model_card(model, record, "x.zip", 2, 1, None)
+    record["imitation"] = [
+        {"round": 0, "decisions": 24180, "action_loss": 0.117, "value_loss": 1.2, "accuracy": 0.9635},
+        {"round": 1, "decisions": 48300, "action_loss": 0.5, "value_loss": 1.1, "accuracy": 0.8},
+    ]
+    card = model_card(model, record, "x.zip", 2, 1, None)
+    assert "one `MAVSNPolicy` shared by every" in card
+    assert "| 0 | 24,180 | 0.117 | 1.200 | 0.964 |" in card and "| 1 | 48,300 | 0.500 | 1.100 | 0.800 |" in card
