@@ -224,6 +224,7 @@ def train(
     imitate_decisions: int = 0,
     imitate_rounds: int = 2,
     imitate_epochs: int = 6,
+    imitate_noise: float = 0.2,
 ) -> BaseAlgorithm:
     """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
 
@@ -231,7 +232,8 @@ def train(
     that ran this session) appended to those of earlier sessions and the wall time added to theirs.
     ``imitate_decisions > 0`` warm-starts a new model by imitating the env's privileged teacher
     (:func:`sb3_mavsn.policies.imitation.imitate`, ``imitate_rounds`` DAgger rounds of that many
-    decisions, ``imitate_epochs`` epochs each) on the training tasks before PPO or A2C starts.
+    decisions, ``imitate_epochs`` epochs each, teacher noise ``imitate_noise``) on the training
+    tasks before PPO or A2C starts; the clone is saved as ``out/imitation.zip``.
     """
     started = time.monotonic()
     if algo not in ALGOS:
@@ -262,8 +264,10 @@ def train(
 
         log = functools.partial(print, file=sys.stderr, flush=True)
         imitation = imitate(
-            model, env_id, num_agents, imitate_decisions, imitate_rounds, imitate_epochs, seed, log, **training
-        )
+            model, env_id, num_agents, imitate_decisions, imitate_rounds, imitate_epochs, seed, log, imitate_noise,
+            **training,
+        )  # fmt: skip
+        save_atomic(model, os.path.join(out, "imitation.zip"))
     evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
     callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
 
@@ -351,6 +355,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("--imitate-rounds", type=int, default=2, help="DAgger rounds (the teacher plays the first)")
     parser.add_argument("--imitate-epochs", type=int, default=6, help="cloning epochs after each round")
+    parser.add_argument(
+        "--imitate-noise", type=float, default=0.2, help="teacher's random fraction and the label smoothing"
+    )
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options")
     return parser
 
@@ -367,7 +374,7 @@ def main(argv: list[str] | None = None) -> int:
             args.algo, args.env, args.agents, args.timesteps, args.seed, args.n_envs, args.config, args.out,
             args.resume, args.checkpoint_every, args.eval_every, args.eval_episodes, True, options,
             shlex.join(["python", "-m", "sb3_mavsn.train", *argv]), args.imitate_decisions, args.imitate_rounds,
-            args.imitate_epochs,
+            args.imitate_epochs, args.imitate_noise,
         )  # fmt: skip
     except KeyboardInterrupt:
         return 130

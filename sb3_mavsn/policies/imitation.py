@@ -11,6 +11,11 @@ otherwise for where the prior and the explored area say targets are likely.
 The data follow DAgger (Ross et al., 2011): the first round is played by the teacher with a
 fraction ``noise`` of uniformly random sub-goals (so that recovering from off-path states is in
 the data), later rounds by the policy itself (actions sampled), always labelled by the teacher.
+The policy is fitted to that noisy teacher's action distribution (cross-entropy with label
+smoothing ``noise``: the label with ``1 - noise``, the rest uniform), not to the bare label.
+Why: the noise-free teacher gets stuck where the low level cannot bring a target into view (SR
+70 % on 40 rooms test tasks, N = 3) and the 20 % noisy one does not (97.5 %); a policy cloned on
+bare labels is as deterministic as the first and got stuck the same way (held-out SR 50 %).
 :func:`collect_demonstrations` keeps, per agent decision, the observation, the teacher's
 sub-goal and the discounted return of the paper's reward from there (decisions of agents that
 know every target is found are left out: their action does not matter). :func:`clone` fits
@@ -129,8 +134,10 @@ def clone(
     learning_rate: float = 3e-3,
     value_weight: float = 0.5,
     seed: int = 0,
+    noise: float = 0.2,
 ) -> dict[str, float]:
-    """Fit ``policy`` to the demonstrations (cross-entropy on actions + ``value_weight`` x value MSE).
+    """Fit ``policy`` to the demonstrations (cross-entropy on the labels smoothed by ``noise``, plus
+    ``value_weight`` x value MSE).
 
     Returns the last epoch's mean ``action_loss``, ``value_loss`` and the ``accuracy`` of the
     policy's most probable action on the demonstrations.
@@ -154,7 +161,7 @@ def clone(
             returns = torch.as_tensor(demonstrations.returns[index], device=policy.device)
             latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(batch))
             logits = policy.action_net(latent_pi)
-            action_loss = functional.cross_entropy(logits, actions)
+            action_loss = functional.cross_entropy(logits, actions, label_smoothing=noise)
             value_loss = functional.mse_loss(policy.value_net(latent_vf).flatten(), returns)
             optimizer.zero_grad()
             (action_loss + value_weight * value_loss).backward()
@@ -175,10 +182,12 @@ def imitate(
     epochs: int = 6,
     seed: int = 0,
     log: Any = None,
+    noise: float = 0.2,
     **options: Any,
 ) -> list[dict[str, float]]:
     """DAgger: ``rounds`` rounds of ``decisions`` labelled decisions each (the teacher plays the first,
     ``model`` the others), the policy cloned on all data so far after each; returns each round's stats.
+    ``noise`` is the teacher's random fraction and the cloning's label smoothing.
 
     :param log: ``print``-like callable for one line per round (``None``: silent).
     :raises ValueError: for ``rounds < 1`` and what :func:`collect_demonstrations` rejects.
@@ -190,10 +199,11 @@ def imitate(
     for round_index in range(rounds):
         student = model if round_index else None
         new = collect_demonstrations(
-            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, **options
+            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, noise, **options
         )
         data = new if data is None else _concatenate(data, new)
-        stats = {"round": round_index, "decisions": len(data), **clone(model.policy, data, epochs, seed=seed)}
+        fit = clone(model.policy, data, epochs, seed=seed, noise=noise)
+        stats = {"round": round_index, "decisions": len(data), **fit}
         history.append(stats)
         if log is not None:
             log(f"imitation round {round_index}: " + ", ".join(f"{k} {v:.4g}" for k, v in stats.items()))

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+import torch
 from stable_baselines3 import PPO
 
 import sb3_mavsn
@@ -59,6 +60,10 @@ def test_cloning_fits_the_labels() -> None:
     after = clone(policy, data, epochs=40, batch_size=32)
     assert after["action_loss"] < before["action_loss"] and after["value_loss"] < before["value_loss"]
     assert after["accuracy"] > 0.8
+    with torch.no_grad():  # label smoothing 0.2: the noisy teacher's distribution, not a one-hot
+        batch = {k: torch.as_tensor(v) for k, v in data.observations.items()}
+        top = policy.get_distribution(batch).distribution.probs.max(dim=1).values
+    assert 0.6 < float(top.mean()) < 0.9
 
 
 def test_dagger_rounds_add_data_and_the_train_flag_records_them(tmp_path: Path) -> None:
