@@ -239,8 +239,10 @@ def train(
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; expected one of {sorted(ALGOS)}")
     spec_options(env_id)
-    if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < 1:
-        raise ValueError(f"timesteps is {timesteps!r}; expected a positive integer")
+    if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < (0 if imitate_decisions else 1):
+        raise ValueError(
+            f"timesteps is {timesteps!r}; expected a positive integer (or 0 with --imitate-decisions: imitation only)"
+        )
     checkpoint = latest_checkpoint(out) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
@@ -288,13 +290,14 @@ def train(
         atomic_write_bytes(os.path.join(out, RUN_RECORD), json.dumps(record, indent=1).encode())
 
     try:
-        model.learn(
-            timesteps,
-            callback=CallbackList([callback]),
-            progress_bar=progress,
-            reset_num_timesteps=checkpoint is None,
-            tb_log_name=algo,
-        )
+        if timesteps:
+            model.learn(
+                timesteps,
+                callback=CallbackList([callback]),
+                progress_bar=progress,
+                reset_num_timesteps=checkpoint is None,
+                tb_log_name=algo,
+            )
     except KeyboardInterrupt:
         path = callback.checkpoint()
         write_record()

@@ -75,6 +75,7 @@ def test_final_table_on_test_tasks_and_run_record(
         (["--config", "/no/such.yml"], "/no/such.yml"),
         (["--resume", "--out", "/tmp/sb3-mavsn-no-run-here"], "no checkpoint"),
         (["--final-eval-episodes", "-1"], "-1"),
+        (["--timesteps", "0"], "timesteps is 0"),
     ],
 )
 def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:

@@ -66,7 +66,7 @@ def test_cloning_fits_the_labels() -> None:
     assert 0.6 < float(top.mean()) < 0.9
 
 
-def test_dagger_rounds_add_data_and_the_train_flag_records_them(tmp_path: Path) -> None:
+def test_dagger_rounds_add_data_and_imitation_only_training_records_them(tmp_path: Path) -> None:
     vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **SHORT)
     fresh = PPO(SpatialMAVSNPolicy, vec, n_steps=8, batch_size=8, seed=0)
     lines: list[str] = []
@@ -76,12 +76,13 @@ def test_dagger_rounds_add_data_and_the_train_flag_records_them(tmp_path: Path) 
     config = tmp_path / "spatial.yml"
     config.write_text("MAVSN-v0:\n  policy: sb3_mavsn.policies.SpatialMAVSNPolicy\n  n_steps: 8\n  batch_size: 8\n")
     out = tmp_path / "run"
-    argv = ["--agents", "1", "--n-envs", "1", "--timesteps", "8", "--config", str(config), "--out", str(out),
+    argv = ["--agents", "1", "--n-envs", "1", "--timesteps", "0", "--config", str(config), "--out", str(out),
             "--eval-every", "0", "--final-eval-episodes", "0", "--imitate-decisions", "16", "--imitate-rounds", "2",
             "--imitate-epochs", "1", "--set", "max_steps=20"]  # fmt: skip
     assert run_cli(main, argv) == 0
     record = json.loads((out / "run.json").read_text())
-    assert [r["round"] for r in record["imitation"]] == [0, 1]
+    assert [r["round"] for r in record["imitation"]] == [0, 1] and record["timesteps"] == 0
+    assert (out / "imitation.zip").is_file() and PPO.load(out / "model.zip").num_timesteps == 0
 
 
 @pytest.mark.parametrize(
