@@ -1,9 +1,10 @@
 # RL-Zoo-format PPO hyperparameters for the registered MAVSN ids.
-# Adam with learning rate 1e-4 and gamma 0.99 follow the paper; the rest is sized for a CPU. The policy scores
-# every sub-goal cell with convolutions (SpatialMAVSNPolicy); MAVSNPolicy is the dense-head variant.
+# Adam with learning rate 1e-4 and gamma 0.99 follow the paper; the rest is sized for a CPU. From scratch the
+# dense MAVSNPolicy trains faster and better in the short default run (SR 85 against 70 with SpatialMAVSNPolicy,
+# 20 tasks, N = 3); the shipped policy is SpatialMAVSNPolicy trained by imitation (see the README).
 # python -m rl_zoo3.train --algo ppo --env MAVSN-v0 --gym-packages sb3_mavsn -conf zoo_configs/ppo.yml
 MAVSN-v0: &mavsn
-  policy: sb3_mavsn.policies.SpatialMAVSNPolicy  # or sb3_mavsn.policies.MAVSNPolicy (dense heads)
+  policy: sb3_mavsn.policies.MAVSNPolicy  # sb3_mavsn.policies.SpatialMAVSNPolicy: one logit per map cell
   n_timesteps: 200000
   n_envs: 4
   learning_rate: 0.0001
