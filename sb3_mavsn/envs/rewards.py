@@ -50,10 +50,15 @@ class DistanceFields:
         self.ko_field = self._field(self._related)
         self.to_field = self._field(self._targets)
 
-    def _field(self, names: Iterable[str]) -> np.ndarray | None:
+    def _sources(self, names: Iterable[str]) -> np.ndarray:
+        """The free grid points from which one of ``names`` is near."""
         sources = np.zeros(self.free.shape, dtype=bool)
         for name in names:
             sources |= self._near[name]
+        return sources
+
+    def _field(self, names: Iterable[str]) -> np.ndarray | None:
+        sources = self._sources(names)
         if not sources.any():
             return None
         steps = geodesic_steps(self.free, sources)
@@ -91,9 +96,9 @@ class DistanceFields:
         Privileged (it reads the real scene): the teacher of :mod:`sb3_mavsn.policies.imitation`.
         ``None`` when every target is found or none can be reached.
         """
-        sources = np.zeros(self.free.shape, dtype=bool)
-        for name in self._remaining:
-            sources |= self._near[name]
+        sources = self._sources(self._remaining)
+        if not sources.any():
+            return None
         start = np.zeros(self.free.shape, dtype=bool)
         start[self.snap(gx, gz)] = True
         steps = geodesic_steps(self.free, start)
