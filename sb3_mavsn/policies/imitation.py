@@ -190,10 +190,12 @@ def imitate(
     ``noise`` is the teacher's random fraction and the cloning's label smoothing.
 
     :param log: ``print``-like callable for one line per round (``None``: silent).
-    :raises ValueError: for ``rounds < 1`` and what :func:`collect_demonstrations` rejects.
+    :raises ValueError: for ``rounds`` or ``epochs`` below 1 and what :func:`collect_demonstrations` rejects.
     """
     if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
         raise ValueError(f"rounds is {rounds!r}; expected a positive integer")
+    if epochs < 1:  # checked before the first round's collection, not after it (clone checks it too)
+        raise ValueError(f"epochs is {epochs!r}; expected at least 1")
     data: Demonstrations | None = None
     history = []
     for round_index in range(rounds):

@@ -101,3 +101,11 @@ def test_bad_input_names_the_value(kwargs: dict, named: str) -> None:
 def test_imitate_rejects_zero_rounds(model: PPO) -> None:
     with pytest.raises(ValueError, match="rounds is 0"):
         imitate(model, "MAVSN-v0", 2, 5, rounds=0)
+
+
+def test_imitate_rejects_zero_epochs_before_collecting(model: PPO, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sb3_mavsn.policies.imitation as imitation
+
+    monkeypatch.setattr(imitation, "collect_demonstrations", lambda *a, **k: pytest.fail("collected first"))
+    with pytest.raises(ValueError, match="epochs is 0"):
+        imitate(model, "MAVSN-v0", 2, 5, epochs=0)
