@@ -243,6 +243,8 @@ def train(
         raise ValueError(
             f"timesteps is {timesteps!r}; expected a positive integer (or 0 with --imitate-decisions: imitation only)"
         )
+    if resume and imitate_decisions:
+        raise ValueError("--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with " + algo)
     checkpoint = latest_checkpoint(out) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
@@ -261,7 +263,7 @@ def train(
         arguments = {k: v for k, v in hyper.items() if k != "policy"}
         model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
     imitation = previous.get("imitation", [])
-    if imitate_decisions and checkpoint is None:
+    if imitate_decisions:
         from sb3_mavsn.policies.imitation import imitate
 
         log = functools.partial(print, file=sys.stderr, flush=True)
@@ -370,6 +372,14 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.final_eval_episodes < 0:
         raise ValueError(f"--final-eval-episodes is {args.final_eval_episodes}; expected 0 (none) or more")
+    if args.imitate_decisions:
+        for flag, value, ok, expected in (
+            ("--imitate-rounds", args.imitate_rounds, args.imitate_rounds >= 1, "at least 1"),
+            ("--imitate-epochs", args.imitate_epochs, args.imitate_epochs >= 1, "at least 1"),
+            ("--imitate-noise", args.imitate_noise, 0.0 <= args.imitate_noise <= 1.0, "a fraction in 0..1"),
+        ):
+            if not ok:
+                raise ValueError(f"{flag} is {value}; expected {expected}")
     options = parse_options(args.set)
     start = time.monotonic()
     try:

@@ -76,6 +76,10 @@ def test_final_table_on_test_tasks_and_run_record(
         (["--resume", "--out", "/tmp/sb3-mavsn-no-run-here"], "no checkpoint"),
         (["--final-eval-episodes", "-1"], "-1"),
         (["--timesteps", "0"], "timesteps is 0"),
+        (["--imitate-decisions", "8", "--imitate-rounds", "0"], "--imitate-rounds is 0"),
+        (["--imitate-decisions", "8", "--imitate-epochs", "0"], "--imitate-epochs is 0"),
+        (["--imitate-decisions", "8", "--imitate-noise", "1.5"], "--imitate-noise is 1.5"),
+        (["--imitate-decisions", "8", "--resume"], "new model"),
     ],
 )
 def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -85,9 +89,9 @@ def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pyte
 
 
 def test_zoo_configs_load_for_every_id() -> None:
-    for algo in ("ppo", "a2c"):
+    for algo, name in (("ppo", "ppo"), ("a2c", "a2c"), ("ppo", "ppo_spatial")):
         for env_id in ("MAVSN-v0", "MAVSN-Apartments-v0"):
-            hyper = load_hyperparameters(f"zoo_configs/{algo}.yml", algo, env_id)
+            hyper = load_hyperparameters(f"zoo_configs/{name}.yml", algo, env_id)
             assert hyper["gamma"] == 0.99 and issubclass(resolve_policy(hyper["policy"]), ActorCriticPolicy)
 
 

@@ -19,6 +19,15 @@ from sb3_mavsn.sim.navgrid import GRID_SIZE, geodesic_steps, grid_to_world
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE
 
 
+def _gap_squared(footprint: np.ndarray, px: np.ndarray | float, pz: np.ndarray | float) -> np.ndarray:
+    """Squared horizontal distance from points ``(px, pz)`` to axis-aligned footprints ``(x0, z0, x1, z1)``
+    (stacked on the first axis; broadcasts); 0 inside."""
+    x0, z0, x1, z1 = footprint
+    dx = np.maximum(np.maximum(x0 - px, 0.0), px - x1)
+    dz = np.maximum(np.maximum(z0 - pz, 0.0), pz - z1)
+    return dx * dx + dz * dz
+
+
 class DistanceFields:
     """Geodesic distance fields to a task's unfound targets and to its other key objects.
 
@@ -29,6 +38,7 @@ class DistanceFields:
     """
 
     def __init__(self, scene: Scene, free: np.ndarray, targets: Iterable[str], related: Iterable[str]) -> None:
+        targets, related = tuple(targets), tuple(related)
         self.free = free
         nx, nz = free.shape
         px, pz = grid_to_world(scene.bounds, np.arange(nx)[:, None], np.arange(nz)[None, :])
@@ -37,12 +47,11 @@ class DistanceFields:
             near = np.zeros(free.shape, dtype=bool)
             for obj in scene.objects:
                 if obj.category == name:
-                    x0, z0, x1, z1 = obj.footprint
-                    dx = np.maximum(np.maximum(x0 - px, 0.0), px - x1)
-                    dz = np.maximum(np.maximum(z0 - pz, 0.0), pz - z1)
-                    near |= dx * dx + dz * dz < FOUND_DISTANCE**2
+                    near |= _gap_squared(np.asarray(obj.footprint), px, pz) < FOUND_DISTANCE**2
             self._near[name] = near & free
-        self._targets = tuple(targets)
+        self._footprints = {name: [o.footprint for o in scene.objects if o.category == name] for name in targets}
+        self._bounds = scene.bounds
+        self._targets = targets
         self._remaining = self._targets
         self._related = tuple(r for r in related if r not in self._targets)
         free_x, free_z = np.nonzero(free)
@@ -107,3 +116,17 @@ class DistanceFields:
             return None
         point = np.unravel_index(int(np.argmin(np.where(reachable, steps, np.iinfo(steps.dtype).max))), steps.shape)
         return int(point[0]), int(point[1])
+
+    def nearest_target_centre(self, gx: int, gz: int) -> tuple[float, float] | None:
+        """World ``(x, z)`` of the footprint centre of the unfound target instance the agent at ``(gx, gz)``
+        reaches first: the instance nearest to :meth:`nearest_target_point`.
+
+        Privileged, like that point; ``None`` when it is ``None``.
+        """
+        point = self.nearest_target_point(gx, gz)
+        if point is None:
+            return None
+        px, pz = grid_to_world(self._bounds, *point)
+        footprints = np.array([f for name in self._remaining for f in self._footprints[name]], dtype=np.float64)
+        x0, z0, x1, z1 = footprints[int(np.argmin(_gap_squared(footprints.T, px, pz)))]
+        return float((x0 + x1) / 2), float((z0 + z1) / 2)

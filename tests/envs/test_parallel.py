@@ -16,6 +16,7 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 import sb3_mavsn
 from sb3_mavsn.comm.area import receivers
 from sb3_mavsn.envs.parallel import FOUND_EVENT_BYTES, MAVSNParallelEnv
+from sb3_mavsn.envs.rewards import _gap_squared
 from sb3_mavsn.scenes import Scene, load_scene, load_task_set
 from sb3_mavsn.scenes.labels import NUM_CATEGORIES
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_to_world, reachable_mask
@@ -347,10 +348,7 @@ def _near_mask(scene: Scene, free: np.ndarray, targets: tuple[str, ...]) -> np.n
     near = np.zeros(free.shape, dtype=bool)
     for obj in scene.objects:
         if obj.category in targets:
-            x0, z0, x1, z1 = obj.footprint
-            dx = np.maximum(np.maximum(x0 - px, 0.0), px - x1)
-            dz = np.maximum(np.maximum(z0 - pz, 0.0), pz - z1)
-            near |= np.hypot(dx, dz) < FOUND_DISTANCE
+            near |= _gap_squared(np.asarray(obj.footprint), px, pz) < FOUND_DISTANCE**2
     return near & free
 
 
@@ -391,8 +389,16 @@ def test_primitive_reward_is_alpha_times_the_drop_in_geodesic_target_distance() 
     assert changed >= 4
 
 
+def _centre_cell(scene: Scene, footprint: tuple[float, float, float, float]) -> tuple[int, int]:
+    """The 0.5 m sub-goal cell holding a footprint's centre."""
+    x0, z0, x1, z1 = footprint
+    return int(((x0 + x1) / 2 - scene.bounds[0]) / 0.5), int(((z0 + z1) / 2 - scene.bounds[1]) / 0.5)
+
+
 @pytest.mark.parametrize("task_index", [3, 6, 40])
-def test_teacher_subgoal_is_the_cell_of_the_nearest_point_where_a_target_is_near(task_index: int) -> None:
+def test_teacher_subgoal_is_the_centre_cell_of_a_target_instance_near_the_first_reachable_near_point(
+    task_index: int,
+) -> None:
     env = make(2)
     _, infos = env.reset(options={"task_index": task_index})
     scene = load_scene("rooms", env.task.scene)
@@ -403,10 +409,28 @@ def test_teacher_subgoal_is_the_cell_of_the_nearest_point_where_a_target_is_near
         start = np.zeros(free.shape, dtype=bool)
         start[pose.gx, pose.gz] = True
         walk = _bfs_metres(free, start)
-        best = walk[near & (walk >= 0)].min()
-        u, v = divmod(env.teacher_subgoal(agent), env.config.grid)
-        cell = (slice(2 * u, 2 * u + 2), slice(2 * v, 2 * v + 2))  # a 0.5 m cell holds 2 x 2 grid points
-        assert (near[cell] & (walk[cell] == best)).any()
+        first = np.argwhere(near & (walk == walk[near & (walk >= 0)].min()))
+        cell = divmod(env.teacher_subgoal(agent), env.config.grid)
+        chosen = [
+            o for o in scene.objects if o.category in env.task.targets and _centre_cell(scene, o.footprint) == cell
+        ]
+        assert chosen, cell
+        px, pz = grid_to_world(scene.bounds, first[:, 0], first[:, 1])
+        gaps = [np.sqrt(_gap_squared(np.asarray(o.footprint), px, pz)).min() for o in chosen]
+        assert min(gaps) < FOUND_DISTANCE
+
+
+def test_following_the_noise_free_teacher_solves_tasks_quickly() -> None:
+    env = make(2)
+    solved = []
+    for task_index in (0, 10, 20, 30):
+        env.reset(options={"task_index": task_index})
+        decisions = 0
+        while env.agents:
+            _, _, _, _, infos = env.step({agent: env.teacher_subgoal(agent) for agent in env.agents})
+            decisions += 1
+        solved.append(infos["agent_0"]["success"] and decisions <= 20)
+    assert sum(solved) >= 3, solved
 
 
 def test_teacher_subgoal_needs_a_reset_and_a_known_agent() -> None:
