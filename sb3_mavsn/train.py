@@ -233,7 +233,7 @@ def train(
     ``imitate_decisions > 0`` warm-starts a new model by imitating the env's privileged teacher
     (:func:`sb3_mavsn.policies.imitation.imitate`, ``imitate_rounds`` DAgger rounds of that many
     decisions, ``imitate_epochs`` epochs each, teacher noise ``imitate_noise``) on the training
-    tasks before PPO or A2C starts; the clone is saved as ``out/imitation.zip``.
+    tasks before PPO or A2C starts; the clone is saved as ``out/imitation.zip`` after every round.
     """
     started = time.monotonic()
     if algo not in ALGOS:
@@ -269,9 +269,8 @@ def train(
         log = functools.partial(print, file=sys.stderr, flush=True)
         imitation = imitate(
             model, env_id, num_agents, imitate_decisions, imitate_rounds, imitate_epochs, seed, log, imitate_noise,
-            **training,
+            lambda _: save_atomic(model, os.path.join(out, "imitation.zip")), **training,
         )  # fmt: skip
-        save_atomic(model, os.path.join(out, "imitation.zip"))
     evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
     callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
 

@@ -3,9 +3,9 @@
 Why: from a uniform start, PPO with the paper's reward learned little in 260k decisions on
 two CPU cores (the policy stayed near the random-sub-goal controller, see the README). The
 env knows the real scene, so it can name, for every agent, the sub-goal that a perfectly
-informed agent would take (:meth:`MAVSNParallelEnv.teacher_subgoal`: the cell of the nearest
-point from which an unfound target is near). The policy sees only its own observation, so
-cloning the teacher teaches it to read the maps: head for a target on the key-object map, and
+informed agent would take (:meth:`MAVSNParallelEnv.teacher_subgoal`: the map cell of the unfound
+target instance it reaches first). The policy sees only its own observation, so cloning the
+teacher teaches it to read the maps: head for a target on the semantic map, and
 otherwise for where the prior and the explored area say targets are likely.
 
 The data follow DAgger (Ross et al., 2011): the first round is played by the teacher with a
@@ -13,9 +13,11 @@ fraction ``noise`` of uniformly random sub-goals (so that recovering from off-pa
 the data), later rounds by the policy itself (actions sampled), always labelled by the teacher.
 The policy is fitted to that noisy teacher's action distribution (cross-entropy with label
 smoothing ``noise``: the label with ``1 - noise``, the rest uniform), not to the bare label.
-Why: the noise-free teacher gets stuck where the low level cannot bring a target into view (SR
-70 % on 40 rooms test tasks, N = 3) and the 20 % noisy one does not (97.5 %); a policy cloned on
-bare labels is as deterministic as the first and got stuck the same way (held-out SR 50 %).
+Why the noise: a policy cloned on bare labels is nearly deterministic, and a memoryless
+deterministic policy that guessed wrong keeps walking to the same cell (with the first,
+near-point teacher: held-out SR 50 %). The noise costs the teacher itself little: on 60 rooms
+test tasks (N = 3, known objects) it reaches SR 98.3 / SPL 70.4 noise-free, 98.3 / 65.3 with
+10 % noise and 98.3 / 62.0 with 20 %.
 :func:`collect_demonstrations` keeps, per agent decision, the observation, the teacher's
 sub-goal and the discounted return of the paper's reward from there (decisions of agents that
 know every target is found are left out: their action does not matter). :func:`clone` fits
@@ -25,6 +27,7 @@ first advantages are not noise.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -183,6 +186,7 @@ def imitate(
     seed: int = 0,
     log: Any = None,
     noise: float = 0.2,
+    after_round: Callable[[int], None] | None = None,
     **options: Any,
 ) -> list[dict[str, float]]:
     """DAgger: ``rounds`` rounds of ``decisions`` labelled decisions each (the teacher plays the first,
@@ -190,6 +194,8 @@ def imitate(
     ``noise`` is the teacher's random fraction and the cloning's label smoothing.
 
     :param log: ``print``-like callable for one line per round (``None``: silent).
+    :param after_round: called with the round's index once the policy is fitted (``train`` saves the
+        clone there, so that a long run stopped midway keeps its finished rounds).
     :raises ValueError: for ``rounds`` or ``epochs`` below 1 and what :func:`collect_demonstrations` rejects.
     """
     if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
@@ -209,6 +215,8 @@ def imitate(
         history.append(stats)
         if log is not None:
             log(f"imitation round {round_index}: " + ", ".join(f"{k} {v:.4g}" for k, v in stats.items()))
+        if after_round is not None:
+            after_round(round_index)
     return history
 
 
