@@ -244,7 +244,9 @@ def train(
             f"timesteps is {timesteps!r}; expected a positive integer (or 0 with --imitate-decisions: imitation only)"
         )
     if resume and imitate_decisions:
-        raise ValueError("--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with " + algo)
+        raise ValueError(
+            f"--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with {algo}"
+        )
     checkpoint = latest_checkpoint(out) if resume else None
     if resume and checkpoint is None:
         raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
