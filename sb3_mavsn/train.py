@@ -222,9 +222,9 @@ def train(
     options: dict[str, Any] | None = None,
     command: str | None = None,
     imitate_decisions: int = 0,
-    imitate_rounds: int = 2,
-    imitate_epochs: int = 6,
-    imitate_noise: float = 0.2,
+    imitate_rounds: int = 4,
+    imitate_epochs: int = 4,
+    imitate_noise: float = 0.1,
 ) -> BaseAlgorithm:
     """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
 
@@ -359,10 +359,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--imitate-decisions", type=int, default=0, help="warm start: decisions per DAgger round (0: none)"
     )
-    parser.add_argument("--imitate-rounds", type=int, default=2, help="DAgger rounds (the teacher plays the first)")
-    parser.add_argument("--imitate-epochs", type=int, default=6, help="cloning epochs after each round")
+    parser.add_argument("--imitate-rounds", type=int, default=4, help="DAgger rounds (the teacher plays the first)")
+    parser.add_argument("--imitate-epochs", type=int, default=4, help="cloning epochs after each round")
     parser.add_argument(
-        "--imitate-noise", type=float, default=0.2, help="teacher's random fraction and the label smoothing"
+        "--imitate-noise", type=float, default=0.1, help="teacher's random fraction and the label smoothing"
     )
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options")
     return parser

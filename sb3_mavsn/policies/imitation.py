@@ -67,7 +67,7 @@ def collect_demonstrations(
     seed: int = 0,
     gamma: float = 0.99,
     student: Any = None,
-    noise: float = 0.2,
+    noise: float = 0.1,
     **options: Any,
 ) -> Demonstrations:
     """At least ``decisions`` agent decisions on random tasks of the env's task set, labelled by the teacher.
@@ -137,7 +137,7 @@ def clone(
     learning_rate: float = 3e-3,
     value_weight: float = 0.5,
     seed: int = 0,
-    noise: float = 0.2,
+    noise: float = 0.1,
 ) -> dict[str, float]:
     """Fit ``policy`` to the demonstrations (cross-entropy on the labels smoothed by ``noise``, plus
     ``value_weight`` x value MSE).
@@ -181,11 +181,11 @@ def imitate(
     env_id: str,
     num_agents: int,
     decisions: int,
-    rounds: int = 2,
-    epochs: int = 6,
+    rounds: int = 4,
+    epochs: int = 4,
     seed: int = 0,
     log: Any = None,
-    noise: float = 0.2,
+    noise: float = 0.1,
     after_round: Callable[[int], None] | None = None,
     **options: Any,
 ) -> list[dict[str, float]]:

@@ -56,8 +56,8 @@ def test_cloning_fits_the_labels() -> None:
     data = collect_demonstrations("MAVSN-v0", 1, 60, seed=1, **SHORT)
     vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **SHORT)
     policy = PPO(SpatialMAVSNPolicy, vec, n_steps=8, batch_size=8, seed=0).policy
-    before = clone(policy, data, epochs=1, batch_size=32)
-    after = clone(policy, data, epochs=40, batch_size=32)
+    before = clone(policy, data, epochs=1, batch_size=32, noise=0.2)
+    after = clone(policy, data, epochs=40, batch_size=32, noise=0.2)
     assert after["action_loss"] < before["action_loss"] and after["value_loss"] < before["value_loss"]
     assert after["accuracy"] > 0.8
     with torch.no_grad():  # label smoothing 0.2: the noisy teacher's distribution, not a one-hot
