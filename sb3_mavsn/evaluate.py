@@ -71,7 +71,7 @@ class PolicyController:
     Actions are sampled, from a generator seeded by :meth:`reset`, so an episode is the same
     for the same seed. Sampling is the default because the policy has no memory: its argmax
     sub-goal changes little between decisions, so deterministic agents keep walking to the
-    same cell (the shipped policy's run at 80k decisions: SR 25 % deterministic, 90 % sampled, on 20
+    same cell (the shipped policy: SR 80.0 / SPL 50.2 deterministic, 93.3 / 51.2 sampled, on 60
     known-object rooms test tasks with N = 3).
 
     :param model: the model, or what :func:`load_model` takes (a ``.zip`` path or ``"pretrained"``).
