@@ -132,6 +132,27 @@ def load_model(path: str | os.PathLike[str]) -> object:
     raise ValueError(f"model file {path!r} could not be loaded ({', '.join(errors)})")
 
 
+def check_model_fits(model: object, env_id: str, **options: object) -> None:
+    """Fail early, with both shapes named, when ``model`` was trained on other observations than
+    ``env_id`` with ``options`` gives (for example a rooms model on the apartments id, 16 x 16
+    against 24 x 24 sub-goal maps); SB3 would only fail at the first step.
+
+    :raises ValueError: when the observation spaces differ.
+    """
+    env = sb3_mavsn.parallel_env(env_id, **options)
+    expected = env.observation_space(env.possible_agents[0])
+    trained = model.observation_space  # type: ignore[attr-defined]
+    if trained != expected:
+
+        def shapes(space: object) -> dict:
+            return {key: sub.shape for key, sub in space.spaces.items()} if hasattr(space, "spaces") else space.shape
+
+        raise ValueError(
+            f"the model was trained on observations {shapes(trained)}, but {env_id} with options {options} gives "
+            f"{shapes(expected)}; evaluate it on the id and options it was trained on"
+        )
+
+
 def run_episode(env: object, controller: Controller, task_index: int, seed: int) -> tuple[bool, int]:
     """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps)."""
     controller.reset(seed)
@@ -311,6 +332,7 @@ def main(argv: list[str] | None = None) -> int:
     options = parse_options(args.set)
     if args.model is not None:
         model = load_model(args.model)
+        check_model_fits(model, args.env, **options)
         method = os.path.basename(args.model)
 
         def factory(config: object) -> Controller:

@@ -106,6 +106,13 @@ def test_evaluate_the_shipped_policy(tmp_path: Path, capsys: pytest.CaptureFixtu
     assert "| Known objects | pretrained |" in table
 
 
+def test_a_model_on_an_id_with_other_observations_is_a_one_line_error(capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--model", "pretrained", "--env", "MAVSN-Apartments-v0", "--agents", "1", "--episodes", "1"]
+    assert run_cli(main, argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert "(90, 16, 16)" in err and "(90, 24, 24)" in err and "\n" not in err
+
+
 def test_missing_shipped_policy_is_a_one_line_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
