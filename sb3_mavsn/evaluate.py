@@ -133,24 +133,37 @@ def load_model(path: str | os.PathLike[str]) -> object:
 
 
 def check_model_fits(model: object, env_id: str, **options: object) -> None:
-    """Fail early, with both shapes named, when ``model`` was trained on other observations than
-    ``env_id`` with ``options`` gives (for example a rooms model on the apartments id, 16 x 16
-    against 24 x 24 sub-goal maps); SB3 would only fail at the first step.
+    """Fail early, naming both, when ``model`` was trained on other observation or action spaces than
+    ``env_id`` with ``options`` gives (for example a rooms model on the apartments id, 16 x 16 against
+    24 x 24 sub-goal maps, or a sub-goal model with ``action_mode=primitive``); SB3 would fail at the
+    first step or, for a smaller action space, not at all.
 
-    :raises ValueError: when the observation spaces differ.
+    :raises ValueError: when the spaces differ.
     """
-    env = sb3_mavsn.parallel_env(env_id, **options)
-    expected = env.observation_space(env.possible_agents[0])
-    trained = model.observation_space  # type: ignore[attr-defined]
-    if trained != expected:
+    env = sb3_mavsn.parallel_env(env_id, split="test", **options)
+    agent = env.possible_agents[0]
+    pairs = {
+        "observations": (model.observation_space, env.observation_space(agent)),  # type: ignore[attr-defined]
+        "actions": (model.action_space, env.action_space(agent)),  # type: ignore[attr-defined]
+    }
+    env.close()
+    for kind, (trained, expected) in pairs.items():
+        if trained != expected:
+            given = f" with options {options}" if options else ""
+            have, want = _describe(trained), _describe(expected)
+            if have == want:  # same shapes, other bounds or dtypes
+                have, want = repr(trained), repr(expected)
+            raise ValueError(
+                f"the model was trained on {kind} {have}, but {env_id}{given} gives {want}; "
+                "evaluate it on the id and options it was trained on"
+            )
 
-        def shapes(space: object) -> dict:
-            return {key: sub.shape for key, sub in space.spaces.items()} if hasattr(space, "spaces") else space.shape
 
-        raise ValueError(
-            f"the model was trained on observations {shapes(trained)}, but {env_id} with options {options} gives "
-            f"{shapes(expected)}; evaluate it on the id and options it was trained on"
-        )
+def _describe(space: object) -> str:
+    """Shapes of a Dict space's parts (what differs between the registered ids), else the space itself."""
+    if hasattr(space, "spaces"):
+        return str({key: sub.shape for key, sub in space.spaces.items()})  # type: ignore[attr-defined]
+    return repr(space)
 
 
 def run_episode(env: object, controller: Controller, task_index: int, seed: int) -> tuple[bool, int]:

@@ -243,6 +243,15 @@ def train(
         raise ValueError(
             f"timesteps is {timesteps!r}; expected a positive integer (or 0 with --imitate-decisions: imitation only)"
         )
+    if imitate_decisions:  # checked before anything is built; the messages name the CLI flags
+        for flag, value, ok, expected in (
+            ("--imitate-decisions", imitate_decisions, imitate_decisions >= 1, "0 (none) or more"),
+            ("--imitate-rounds", imitate_rounds, imitate_rounds >= 1, "at least 1"),
+            ("--imitate-epochs", imitate_epochs, imitate_epochs >= 1, "at least 1"),
+            ("--imitate-noise", imitate_noise, 0.0 <= imitate_noise <= 1.0, "a fraction in 0..1"),
+        ):
+            if not ok:
+                raise ValueError(f"{flag} is {value}; expected {expected}")
     if resume and imitate_decisions:
         raise ValueError(
             f"--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with {algo}"
@@ -270,8 +279,9 @@ def train(
 
         log = functools.partial(print, file=sys.stderr, flush=True)
         imitation = imitate(
-            model, env_id, num_agents, imitate_decisions, imitate_rounds, imitate_epochs, seed, log, imitate_noise,
-            lambda _: save_atomic(model, os.path.join(out, "imitation.zip")), **training,
+            model, env_id, num_agents, imitate_decisions, rounds=imitate_rounds, epochs=imitate_epochs, seed=seed,
+            log=log, noise=imitate_noise, after_round=lambda _: save_atomic(model, os.path.join(out, "imitation.zip")),
+            **training,
         )  # fmt: skip
     evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
     callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
@@ -373,14 +383,6 @@ def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     if args.final_eval_episodes < 0:
         raise ValueError(f"--final-eval-episodes is {args.final_eval_episodes}; expected 0 (none) or more")
-    if args.imitate_decisions:
-        for flag, value, ok, expected in (
-            ("--imitate-rounds", args.imitate_rounds, args.imitate_rounds >= 1, "at least 1"),
-            ("--imitate-epochs", args.imitate_epochs, args.imitate_epochs >= 1, "at least 1"),
-            ("--imitate-noise", args.imitate_noise, 0.0 <= args.imitate_noise <= 1.0, "a fraction in 0..1"),
-        ):
-            if not ok:
-                raise ValueError(f"{flag} is {value}; expected {expected}")
     options = parse_options(args.set)
     start = time.monotonic()
     try:

@@ -113,6 +113,20 @@ def test_a_model_on_an_id_with_other_observations_is_a_one_line_error(capsys: py
     assert "(90, 16, 16)" in err and "(90, 24, 24)" in err and "\n" not in err
 
 
+def test_a_model_with_other_actions_is_a_one_line_error(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A primitive-action model would otherwise run on the sub-goal env, choosing only cells 0..6."""
+    import gymnasium
+    from stable_baselines3 import PPO
+
+    from sb3_mavsn.policies import MAVSNPolicy
+
+    path = tmp_path / "primitive.zip"
+    PPO(MAVSNPolicy, gymnasium.make("MAVSN-v0", action_mode="primitive"), n_steps=8, batch_size=8).save(path)
+    assert run_cli(main, ["--model", str(path), "--agents", "1", "--episodes", "1"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "Discrete(7)" in err and "Discrete(256)" in err and "\n" not in err
+
+
 def test_missing_shipped_policy_is_a_one_line_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:

@@ -76,6 +76,7 @@ def test_final_table_on_test_tasks_and_run_record(
         (["--resume", "--out", "/tmp/sb3-mavsn-no-run-here"], "no checkpoint"),
         (["--final-eval-episodes", "-1"], "-1"),
         (["--timesteps", "0"], "timesteps is 0"),
+        (["--imitate-decisions", "-8"], "--imitate-decisions is -8"),
         (["--imitate-decisions", "8", "--imitate-rounds", "0"], "--imitate-rounds is 0"),
         (["--imitate-decisions", "8", "--imitate-epochs", "0"], "--imitate-epochs is 0"),
         (["--imitate-decisions", "8", "--imitate-noise", "1.5"], "--imitate-noise is 1.5"),

@@ -1,8 +1,8 @@
 # PPO hyperparameters for SpatialMAVSNPolicy (one logit per sub-goal cell), the policy class of the shipped
-# model. The shipped model was trained by imitation alone (--timesteps 0, see the README and its model card);
-# the PPO settings below (lr 1e-4, gamma 0.99 as the paper; small entropy bonus so that a cloned policy is not
-# flattened) apply when PPO continues from the clone.
-# python -m sb3_mavsn.train --config zoo_configs/ppo_spatial.yml --imitate-decisions 20000 --imitate-rounds 4
+# model. The shipped model was trained by imitation alone, where only `policy` and `gamma` matter:
+# python -m sb3_mavsn.train --config zoo_configs/ppo_spatial.yml --timesteps 0 --imitate-decisions 20000
+# The PPO settings (zoo_configs/ppo.yml with a smaller entropy bonus) apply when PPO continues from a clone;
+# in a pilot they lowered a clone's SR (0.77 -> 0.57 in 30k decisions), so the shipped model took no PPO step.
 MAVSN-v0: &mavsn
   policy: sb3_mavsn.policies.SpatialMAVSNPolicy
   n_timesteps: 200000

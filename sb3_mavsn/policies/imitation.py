@@ -195,7 +195,8 @@ def imitate(
 
     :param log: ``print``-like callable for one line per round (``None``: silent).
     :param after_round: called with the round's index once the policy is fitted (``train`` saves the
-        clone there, so that a long run stopped midway keeps its finished rounds).
+        clone there as ``imitation.zip``, so that a run stopped midway keeps its finished rounds as a
+        model that ``evaluate --model`` and ``shipping`` take; ``--resume`` does not continue imitation).
     :raises ValueError: for ``rounds`` or ``epochs`` below 1 and what :func:`collect_demonstrations` rejects.
     """
     if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:

@@ -16,7 +16,6 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 import sb3_mavsn
 from sb3_mavsn.comm.area import receivers
 from sb3_mavsn.envs.parallel import FOUND_EVENT_BYTES, MAVSNParallelEnv
-from sb3_mavsn.envs.rewards import _gap_squared
 from sb3_mavsn.scenes import Scene, load_scene, load_task_set
 from sb3_mavsn.scenes.labels import NUM_CATEGORIES
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_to_world, reachable_mask
@@ -342,13 +341,19 @@ def test_subgoal_action_a_is_cell_a_div_g_along_x_and_a_mod_g_along_z(task_index
 
 
 # --------------------------------------------------------------------------- reward
+def _gap(footprint: tuple[float, float, float, float], px: np.ndarray, pz: np.ndarray) -> np.ndarray:
+    """Horizontal distance from points to a footprint (0 inside), computed independently of the env."""
+    x0, z0, x1, z1 = footprint
+    return np.hypot(np.clip(px, x0, x1) - px, np.clip(pz, z0, z1) - pz)
+
+
 def _near_mask(scene: Scene, free: np.ndarray, targets: tuple[str, ...]) -> np.ndarray:
     nx, nz = free.shape
     px, pz = grid_to_world(scene.bounds, np.arange(nx)[:, None], np.arange(nz)[None, :])
     near = np.zeros(free.shape, dtype=bool)
     for obj in scene.objects:
         if obj.category in targets:
-            near |= _gap_squared(np.asarray(obj.footprint), px, pz) < FOUND_DISTANCE**2
+            near |= _gap(obj.footprint, px, pz) < FOUND_DISTANCE
     return near & free
 
 
@@ -416,21 +421,25 @@ def test_teacher_subgoal_is_the_centre_cell_of_a_target_instance_near_the_first_
         ]
         assert chosen, cell
         px, pz = grid_to_world(scene.bounds, first[:, 0], first[:, 1])
-        gaps = [np.sqrt(_gap_squared(np.asarray(o.footprint), px, pz)).min() for o in chosen]
+        gaps = [_gap(o.footprint, px, pz).min() for o in chosen]
         assert min(gaps) < FOUND_DISTANCE
 
 
-def test_following_the_noise_free_teacher_solves_tasks_quickly() -> None:
+def test_following_the_noise_free_teacher_is_much_faster_than_random_subgoals() -> None:
     env = make(2)
-    solved = []
-    for task_index in (0, 10, 20, 30):
-        env.reset(options={"task_index": task_index})
-        decisions = 0
-        while env.agents:
-            _, _, _, _, infos = env.step({agent: env.teacher_subgoal(agent) for agent in env.agents})
-            decisions += 1
-        solved.append(infos["agent_0"]["success"] and decisions <= 20)
-    assert sum(solved) >= 3, solved
+    rng = np.random.default_rng(0)
+    teacher_steps, random_steps = [], []
+    for task_index in range(0, 60, 6):
+        for steps, choose in (
+            (teacher_steps, env.teacher_subgoal),
+            (random_steps, lambda _: int(rng.integers(env.config.grid**2))),
+        ):
+            env.reset(options={"task_index": task_index})
+            while env.agents:
+                _, _, _, _, infos = env.step({agent: choose(agent) for agent in env.agents})
+            steps.append(infos["agent_0"]["episode_steps"] if infos["agent_0"]["success"] else env.config.max_steps)
+    assert sum(teacher_steps) < 0.5 * sum(random_steps), (teacher_steps, random_steps)
+    assert max(teacher_steps) < env.config.max_steps  # every task solved
 
 
 def test_teacher_subgoal_needs_a_reset_and_a_known_agent() -> None:
