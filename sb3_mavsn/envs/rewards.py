@@ -43,13 +43,13 @@ class DistanceFields:
         nx, nz = free.shape
         px, pz = grid_to_world(scene.bounds, np.arange(nx)[:, None], np.arange(nz)[None, :])
         self._near: dict[str, np.ndarray] = {}
+        self._footprints: dict[str, list[tuple[float, float, float, float]]] = {}
         for name in {*targets, *related}:
+            self._footprints[name] = [o.footprint for o in scene.objects if o.category == name]
             near = np.zeros(free.shape, dtype=bool)
-            for obj in scene.objects:
-                if obj.category == name:
-                    near |= _gap_squared(np.asarray(obj.footprint), px, pz) < FOUND_DISTANCE**2
+            for footprint in self._footprints[name]:
+                near |= _gap_squared(np.asarray(footprint), px, pz) < FOUND_DISTANCE**2
             self._near[name] = near & free
-        self._footprints = {name: [o.footprint for o in scene.objects if o.category == name] for name in targets}
         self._bounds = scene.bounds
         self._targets = targets
         self._remaining = self._targets
