@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import os
 import shutil
+import site
 import subprocess
 import sys
 import zipfile
@@ -54,13 +55,32 @@ def test_wheel_ships_the_suite_data_and_no_top_level_envs(wheel: Path) -> None:
         assert f"sb3_mavsn/{module}" in names
 
 
+def _running_site_dirs() -> list[str]:
+    """The site directories of the interpreter running the tests, in its own order: where the
+    README's install put the dependencies (and pip), whether that is a virtual environment or not.
+    ``--system-site-packages`` would expose the *base* interpreter's instead, which holds none of
+    them on a fresh machine."""
+    dirs = [*site.getsitepackages(), *([site.getusersitepackages()] if site.ENABLE_USER_SITE else [])]
+    return [d for d in dict.fromkeys(dirs) if Path(d).is_dir()]
+
+
+def _see_running_site_packages(python: Path) -> None:
+    """Let the fresh venv ``python`` import the running interpreter's packages through a ``.pth``
+    file. Its plain path lines are appended after the venv's own site-packages, so the installed
+    wheel wins, and the ``.pth`` files inside those directories (such as the editable install's
+    finder that maps ``sb3_mavsn`` to the source tree) are not executed."""
+    query = "import sysconfig; print(sysconfig.get_paths()['purelib'])"
+    purelib = subprocess.run([str(python), "-c", query], capture_output=True, text=True, check=True, timeout=60)
+    target = Path(purelib.stdout.strip())
+    target.mkdir(parents=True, exist_ok=True)
+    (target / "_running_site_packages.pth").write_text("".join(f"{d}\n" for d in _running_site_dirs()))
+
+
 def test_every_id_works_from_the_installed_wheel(wheel: Path, tmp_path: Path) -> None:
     venv = tmp_path / "venv"
-    # --system-site-packages: the dependencies come from this interpreter; so does pip.
-    subprocess.run(
-        [sys.executable, "-m", "venv", "--system-site-packages", "--without-pip", str(venv)], check=True, timeout=120
-    )
+    subprocess.run([sys.executable, "-m", "venv", "--without-pip", str(venv)], check=True, timeout=120)
     python = venv / ("Scripts" if os.name == "nt" else "bin") / "python"
+    _see_running_site_packages(python)
     install = [str(python), "-m", "pip", "install", "--no-deps", "--no-index", "--ignore-installed", str(wheel)]
     result = subprocess.run(install, capture_output=True, text=True, timeout=300, check=False)
     assert result.returncode == 0, result.stdout + result.stderr
