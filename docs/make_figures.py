@@ -7,9 +7,9 @@ import os
 import numpy as np
 
 from sb3_mavsn.scenes import load_scene, load_task_set
-from sb3_mavsn.scenes.labels import NUM_LABELS
 from sb3_mavsn.sim.simulator import Simulator
 from sb3_mavsn.sim.topdown import draw_topdown, write_png
+from sb3_mavsn.world.labels import NUM_LABELS
 
 OUT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "images")
 

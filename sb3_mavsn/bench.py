@@ -25,7 +25,7 @@ from sb3_mavsn.cli import run_cli
 
 
 def _sim() -> dict:
-    from sb3_mavsn.sim.benchmark import sim_benchmark
+    from sb3_mavsn.benchmarks.sim import sim_benchmark
 
     return sim_benchmark()
 
@@ -33,7 +33,7 @@ def _sim() -> dict:
 def _perception() -> dict:
     from sb3_mavsn.comm.autoencoder import compression_ratio
     from sb3_mavsn.comm.training import autoencoder_iou
-    from sb3_mavsn.mapping.benchmark import map_occupied_iou, mapping_ms
+    from sb3_mavsn.benchmarks.mapping import map_occupied_iou, mapping_ms
     from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
     from sb3_mavsn.perception.segmenters import learned_miou, segmenter_ms
 
@@ -53,14 +53,14 @@ def _perception() -> dict:
 
 
 def _env() -> dict:
-    from sb3_mavsn.envs.benchmark import env_benchmark
+    from sb3_mavsn.benchmarks.env import env_benchmark
 
     return env_benchmark()
 
 
 def _train() -> dict:
     from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
-    from sb3_mavsn.policies.benchmark import ppo_decisions_per_second
+    from sb3_mavsn.benchmarks.train import ppo_decisions_per_second
 
     return {
         "ppo_agent_decisions_per_s": round(ppo_decisions_per_second(SpatialMAVSNPolicy), 1),

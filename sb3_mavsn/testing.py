@@ -15,8 +15,8 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from sb3_mavsn.scenes.categories import CATEGORY_BY_NAME
-from sb3_mavsn.scenes.model import Box, ObjectInstance, Room, Scene, Surface
+from sb3_mavsn.world.categories import CATEGORY_BY_NAME
+from sb3_mavsn.world.model import Box, ObjectInstance, Room, Scene, Surface
 
 FIXTURE_FAMILY = "testing"
 """Family name of the fixture scenes (not a procedural family: :func:`load_scene` rejects it)."""

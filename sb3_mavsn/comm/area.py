@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 
-from sb3_mavsn.sim.render import FIELD_OF_VIEW_DEG
+from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 
 COMM_MARGIN = 1.0
 """How far the area extends beyond each side of the field of view (metres, the paper's 1.0 m)."""

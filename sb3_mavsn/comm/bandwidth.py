@@ -21,7 +21,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from sb3_mavsn.mapping.semantic_map import NUM_CHANNELS
-from sb3_mavsn.scenes.labels import NUM_CATEGORIES
+from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 FOUND_EVENT_BYTES = 2
 """Bytes of a found-event message: category index and finder id, one uint8 each."""

@@ -28,12 +28,12 @@ from tqdm import tqdm
 
 from sb3_mavsn.mapping.groundtruth import tour_poses
 from sb3_mavsn.mapping.semantic_map import MAP_CAP, NUM_CHANNELS, MapFrame, SemanticMap
-from sb3_mavsn.scenes.catalog import ROOM_TYPES
 from sb3_mavsn.scenes.families import FAMILIES
 from sb3_mavsn.scenes.families import load_scene as _load_scene
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAW_STEP, YAWS, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer
+from sb3_mavsn.world.catalog import ROOM_TYPES
+from sb3_mavsn.world.model import Scene
 
 VIEW = 0
 """Kind of a single-view map."""

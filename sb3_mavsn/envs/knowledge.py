@@ -14,9 +14,10 @@ import numpy as np
 
 from sb3_mavsn.mapping.keyobjects import KeyObjectMapper
 from sb3_mavsn.mapping.semantic_map import MapFrame, SemanticMap
-from sb3_mavsn.scenes.labels import category_label
-from sb3_mavsn.sim.render import direction_table
-from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Pose
+from sb3_mavsn.sim.simulator import FOUND_DISTANCE
+from sb3_mavsn.world.camera import direction_table
+from sb3_mavsn.world.labels import category_label
+from sb3_mavsn.world.pose import Pose
 
 
 @dataclass

@@ -65,10 +65,10 @@ from sb3_mavsn.mapping.prior import load_graph, related_categories
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MAP_CAP, MapFrame, SemanticMap
 from sb3_mavsn.planning.bfs import next_action
 from sb3_mavsn.scenes.families import load_scene
-from sb3_mavsn.scenes.labels import CATEGORY_IDS, NUM_CATEGORIES
 from sb3_mavsn.scenes.tasks import Task, load_task_set
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_shape
 from sb3_mavsn.sim.simulator import NUM_ACTIONS, Action, Simulator
+from sb3_mavsn.world.labels import CATEGORY_IDS, NUM_CATEGORIES
 
 RENDER_PIXELS_PER_METRE = 60
 FOUND_EVENT_BYTES = 2

@@ -14,9 +14,9 @@ from collections.abc import Iterable
 
 import numpy as np
 
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import GRID_SIZE, geodesic_steps, grid_to_world
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE
+from sb3_mavsn.world.model import Scene
 
 
 def _gap_squared(footprint: np.ndarray, px: np.ndarray | float, pz: np.ndarray | float) -> np.ndarray:

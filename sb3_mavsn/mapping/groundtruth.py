@@ -35,11 +35,11 @@ from sb3_mavsn.mapping.semantic_map import (
     MapFrame,
     SemanticMap,
 )
-from sb3_mavsn.scenes.labels import CATEGORY_IDS, CATEGORY_NAMES
-from sb3_mavsn.scenes.model import Rect, Scene
 from sb3_mavsn.sim.navgrid import YAWS, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer
-from sb3_mavsn.sim.simulator import Pose
+from sb3_mavsn.world.labels import CATEGORY_IDS, CATEGORY_NAMES
+from sb3_mavsn.world.model import Rect, Scene
+from sb3_mavsn.world.pose import Pose
 
 TOUR_HORIZONS = (0, 30)
 """Camera horizons of the scripted tour (degrees)."""

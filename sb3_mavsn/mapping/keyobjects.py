@@ -22,7 +22,7 @@ from collections.abc import Iterable
 import numpy as np
 
 from sb3_mavsn.mapping.semantic_map import SemanticMap, camera_pose, check_frame, project_layers
-from sb3_mavsn.scenes.labels import NUM_LABELS, NUM_STRUCTURE_LABELS, category_label
+from sb3_mavsn.world.labels import NUM_LABELS, NUM_STRUCTURE_LABELS, category_label
 
 TARGET_LAYER = 0
 RELATED_LAYER = 1

@@ -63,8 +63,8 @@ import numpy as np
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.mapping.vg_aliases import DEFAULT_VG_ALIASES, DEFAULT_VG_PREDICATES, THOR_V1_DROPPED, THOR_V1_NAMES
 from sb3_mavsn.scenes.families import family_spec, load_scene
-from sb3_mavsn.scenes.labels import CATEGORY_IDS
-from sb3_mavsn.scenes.model import Scene
+from sb3_mavsn.world.labels import CATEGORY_IDS
+from sb3_mavsn.world.model import Scene
 
 PRIOR_FORMAT_VERSION = 1
 """Version of the JSON and GraphML layouts; :func:`load_graph` rejects other versions."""

@@ -3,7 +3,7 @@
 Every labelled pixel is back-projected with its depth and the camera pose into a world point,
 the point falls into a voxel of :data:`CELL_SIZE` x :data:`VOXEL_HEIGHT` x :data:`CELL_SIZE`,
 and the voxels are summed over height into a map of ``K + 2`` channels
-(``K`` = :data:`~sb3_mavsn.scenes.labels.NUM_CATEGORIES`):
+(``K`` = :data:`~sb3_mavsn.world.labels.NUM_CATEGORIES`):
 
 - channel ``c < K``: category ``c`` (label id ``c + 4``); the structural labels (floor, wall,
   ceiling, agent) have no class channel;
@@ -52,9 +52,9 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from sb3_mavsn.scenes.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
-from sb3_mavsn.scenes.model import Rect, Scene
-from sb3_mavsn.sim.render import camera_rotation, pixel_directions
+from sb3_mavsn.world.camera import camera_rotation, pixel_directions
+from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
+from sb3_mavsn.world.model import Rect, Scene
 
 CELL_SIZE = 0.05
 """Side of a map cell (and of a voxel, horizontally) in metres, as the paper."""
@@ -108,7 +108,7 @@ class MapFrame:
     def of(cls, scene: Scene | Rect, shape: tuple[int, int] | None = None) -> MapFrame:
         """The frame of a scene (or of bounds ``(x0, z0, x1, z1)``).
 
-        :param scene: a :class:`~sb3_mavsn.scenes.model.Scene` or its bounds.
+        :param scene: a :class:`~sb3_mavsn.world.model.Scene` or its bounds.
         :param shape: a fixed ``(L, W)``; ``None`` fits the bounds exactly.
         """
         bounds = scene.bounds if isinstance(scene, Scene) else tuple(scene)
@@ -388,7 +388,7 @@ class SemanticMap:
     ) -> None:
         """Project one egocentric frame into the map (max-merge, see the module docstring).
 
-        :param semantic: ``(H, W)`` integer label ids (:mod:`sb3_mavsn.scenes.labels`).
+        :param semantic: ``(H, W)`` integer label ids (:mod:`sb3_mavsn.world.labels`).
         :param depth: ``(H, W)`` z-buffer depth in metres, as the renderer's.
         :param x: the camera's world ``x`` (the agent's floor position).
         :param z: the camera's world ``z``.

@@ -26,7 +26,7 @@ from sb3_mavsn.perception.scores import iou_per_class, mean_iou
 from sb3_mavsn.perception.segmenters import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.training import gather_graphs, test_confusion, train_regionnet
 from sb3_mavsn.scenes.families import FAMILIES
-from sb3_mavsn.scenes.labels import LABEL_NAMES, NUM_LABELS
+from sb3_mavsn.world.labels import LABEL_NAMES, NUM_LABELS
 
 
 def _positive(text: str) -> int:

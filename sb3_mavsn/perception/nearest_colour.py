@@ -12,7 +12,7 @@ import numpy as np
 
 from sb3_mavsn.perception.frames import Frames, sample_frames
 from sb3_mavsn.perception.scores import confusion, mean_iou
-from sb3_mavsn.scenes.labels import NUM_LABELS
+from sb3_mavsn.world.labels import NUM_LABELS
 
 
 class NearestColourSegmenter:

@@ -33,8 +33,8 @@ import torch
 from torch import nn
 
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.sim.render import FIELD_OF_VIEW_DEG
 from sb3_mavsn.weights_io import load_payload
+from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 
 NUM_FEATURES = 30
 """Descriptors per region (see :func:`region_graph`)."""

@@ -8,7 +8,7 @@
   agents are RGB-D), where the paper segments RGB alone. The trained weights ship inside the
   package (``weights/segmenter.pt``, described by ``weights/MODEL_CARD.md``).
 
-Both return ``(H, W)`` int16 label ids (:mod:`sb3_mavsn.scenes.labels`) for one view, and
+Both return ``(H, W)`` int16 label ids (:mod:`sb3_mavsn.world.labels`) for one view, and
 ``(N, H, W)`` for a batch; :meth:`LearnedSegmenter.segment_arrays` also takes raw arrays.
 """
 
@@ -25,8 +25,8 @@ import torch
 
 from sb3_mavsn.perception.network import RegionNet, load_weights
 from sb3_mavsn.perception.scores import mean_iou
-from sb3_mavsn.scenes.labels import NUM_LABELS
 from sb3_mavsn.sim.render import View
+from sb3_mavsn.world.labels import NUM_LABELS
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "segmenter.pt"
 """The trained weights shipped with the package."""

@@ -27,7 +27,7 @@ from sb3_mavsn.perception.frames import sample_frames
 from sb3_mavsn.perception.network import NetConfig, RegionNet, region_graph
 from sb3_mavsn.perception.scores import confusion
 from sb3_mavsn.scenes.families import FAMILIES, family_spec
-from sb3_mavsn.scenes.labels import NUM_LABELS
+from sb3_mavsn.world.labels import NUM_LABELS
 
 FRAMES_PER_SCENE_CHUNK = 8
 """Frames rendered per scene in one pass before they are reduced to regions."""

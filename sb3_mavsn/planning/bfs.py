@@ -18,7 +18,8 @@ import numpy as np
 from numba import njit
 
 from sb3_mavsn.sim.navgrid import AGENT_RADIUS, GRID_SIZE, YAW_STEP, grid_shape
-from sb3_mavsn.sim.simulator import Action, Pose
+from sb3_mavsn.sim.simulator import Action
+from sb3_mavsn.world.pose import Pose
 
 MAP_CELL = 0.05
 """Side of a map cell in metres (the semantic map's resolution)."""

@@ -16,7 +16,6 @@ import os
 import sys
 
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.scenes.categories import CATEGORIES, KNOWN_TARGETS, UNKNOWN_TARGETS
 from sb3_mavsn.scenes.families import FAMILIES, family_spec, load_scene
 from sb3_mavsn.scenes.tasks import (
     TASK_SET_SIZES,
@@ -25,6 +24,7 @@ from sb3_mavsn.scenes.tasks import (
     task_set_filename,
     write_task_set,
 )
+from sb3_mavsn.world.categories import CATEGORIES, KNOWN_TARGETS, UNKNOWN_TARGETS
 
 
 def summary() -> dict:

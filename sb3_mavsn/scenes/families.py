@@ -17,9 +17,9 @@ from functools import lru_cache
 
 import numpy as np
 
-from sb3_mavsn.scenes.catalog import ROOM_TYPES
 from sb3_mavsn.scenes.generate import generate_apartment, generate_room
-from sb3_mavsn.scenes.model import Scene
+from sb3_mavsn.world.catalog import ROOM_TYPES
+from sb3_mavsn.world.model import Scene
 
 SPLITS = ("train", "test")
 _ROOMS_PER_TYPE = 30

@@ -17,11 +17,11 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sb3_mavsn.scenes.catalog import FLOOR, ROOM_TYPES, Category
-from sb3_mavsn.scenes.categories import CATEGORIES, CATEGORY_BY_NAME, KNOWN_TARGETS, UNKNOWN_TARGETS
-from sb3_mavsn.scenes.model import Box, ObjectInstance, Rect, Room, Scene, Surface
 from sb3_mavsn.scenes.validity import FindabilityChecker
 from sb3_mavsn.sim.navgrid import GRID_SIZE, free_mask, num_components
+from sb3_mavsn.world.catalog import FLOOR, ROOM_TYPES, Category
+from sb3_mavsn.world.categories import CATEGORIES, CATEGORY_BY_NAME, KNOWN_TARGETS, UNKNOWN_TARGETS
+from sb3_mavsn.world.model import Box, ObjectInstance, Rect, Room, Scene, Surface
 
 MIN_TARGETS_PER_SPLIT = 5
 """Each scene holds at least this many known and this many unknown target categories."""

@@ -27,10 +27,10 @@ from functools import lru_cache
 import numpy as np
 
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.scenes.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
 from sb3_mavsn.scenes.families import FAMILIES, family_spec, load_scene
 from sb3_mavsn.sim.navgrid import YAWS, reachable_mask
-from sb3_mavsn.sim.simulator import Pose
+from sb3_mavsn.world.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
+from sb3_mavsn.world.pose import Pose
 
 MAX_TARGETS = 5
 NUM_STARTS = 5

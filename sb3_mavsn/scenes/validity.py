@@ -12,10 +12,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, grid_to_world, num_components, reachable_mask
 from sb3_mavsn.sim.render import Renderer
-from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Pose, found_min_pixels
+from sb3_mavsn.sim.simulator import FOUND_DISTANCE, found_min_pixels
+from sb3_mavsn.world.model import Scene
+from sb3_mavsn.world.pose import Pose
 
 VALIDATION_RESOLUTION = 128
 

@@ -14,7 +14,7 @@ import cv2
 import numpy as np
 from numba import njit
 
-from sb3_mavsn.scenes.model import Rect, Scene
+from sb3_mavsn.world.model import Rect, Scene
 
 GRID_SIZE = 0.25
 """Step length of MoveAhead and spacing of the navigation grid (metres)."""

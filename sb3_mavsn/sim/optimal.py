@@ -27,10 +27,11 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAW_STEP, YAWS, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer
-from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Pose, footprint_distance, found_min_pixels
+from sb3_mavsn.sim.simulator import FOUND_DISTANCE, footprint_distance, found_min_pixels
+from sb3_mavsn.world.model import Scene
+from sb3_mavsn.world.pose import Pose
 
 _UNREACHED = np.iinfo(np.int32).max
 

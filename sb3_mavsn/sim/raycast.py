@@ -173,7 +173,7 @@ TEXTURE_TILE_METRES = 2.0
 def texture_tiles() -> np.ndarray:
     """The procedural patterns as ``(len(TEXTURES), TILE, TILE)`` values in [0, 1].
 
-    Index order matches :data:`sb3_mavsn.scenes.catalog.TEXTURES`: plain, stripes, checker,
+    Index order matches :data:`sb3_mavsn.world.catalog.TEXTURES`: plain, stripes, checker,
     noise (fabric), grain (wood), dots. Drawn once from a fixed seed: a texture is a lookup,
     not arithmetic, in the per-pixel loop.
     """

@@ -29,9 +29,10 @@ from enum import IntEnum
 
 import numpy as np
 
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAW_STEP, YAWS, grid_shape, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import MAX_AGENTS, Renderer, View
+from sb3_mavsn.world.model import Scene
+from sb3_mavsn.world.pose import Pose
 
 FOUND_DISTANCE = 1.0
 """Found succeeds only for targets closer than this (metres, horizontal, to the footprint)."""
@@ -58,16 +59,6 @@ NUM_ACTIONS = len(Action)
 def found_min_pixels(width: int, height: int) -> int:
     """Pixels a target must cover for Found: 10 at 128x128, proportional to image area."""
     return max(1, math.ceil(FOUND_MIN_PIXELS_AT_128 * width * height / (128 * 128)))
-
-
-@dataclass(frozen=True)
-class Pose:
-    """Agent pose on the grid: grid point, yaw (0/90/180/270) and camera horizon (-30..60)."""
-
-    gx: int
-    gz: int
-    yaw: int
-    horizon: int = 0
 
 
 @dataclass(frozen=True)

@@ -10,10 +10,10 @@ import cv2
 import numpy as np
 
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import AGENT_COLOURS
-from sb3_mavsn.sim.simulator import Pose
+from sb3_mavsn.world.model import Scene
+from sb3_mavsn.world.pose import Pose
 
 _ROOM_TINTS = {
     "Kitchen": (236, 226, 206),

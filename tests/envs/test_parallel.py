@@ -17,9 +17,9 @@ import sb3_mavsn
 from sb3_mavsn.comm.area import receivers
 from sb3_mavsn.envs.parallel import FOUND_EVENT_BYTES, MAVSNParallelEnv
 from sb3_mavsn.scenes import Scene, load_scene, load_task_set
-from sb3_mavsn.scenes.labels import NUM_CATEGORIES
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_to_world, reachable_mask
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE, NUM_ACTIONS, Action, Pose, Simulator
+from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 ENV_ID = "MAVSN-v0"
 A = Action

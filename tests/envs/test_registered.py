@@ -21,7 +21,7 @@ from stable_baselines3.common.env_checker import check_env as sb3_check_env
 import sb3_mavsn  # noqa: F401  (registers the ids)
 from sb3_mavsn.envs.config import MAP_EXTENT, SUBGOAL_CELL
 from sb3_mavsn.envs.registration import suite_specs
-from sb3_mavsn.scenes.labels import NUM_CATEGORIES
+from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 IDS = sorted(suite_specs())
 # SB3's checker warns that the channel-first uint8 map "is an image" with bounds other than

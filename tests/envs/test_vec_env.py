@@ -13,8 +13,8 @@ from stable_baselines3 import PPO
 from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 
 import sb3_mavsn
-from sb3_mavsn.scenes.labels import NUM_CATEGORIES
 from sb3_mavsn.sim.simulator import Action
+from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 ENV_ID = "MAVSN-v0"
 

@@ -8,9 +8,9 @@ import pytest
 from sb3_mavsn.mapping.groundtruth import footprint_cells
 from sb3_mavsn.mapping.keyobjects import RELATED_LAYER, TARGET_LAYER, KeyObjectMapper
 from sb3_mavsn.mapping.semantic_map import MapFrame, SemanticMap
-from sb3_mavsn.scenes.labels import category_label
-from sb3_mavsn.scenes.model import Box, ObjectInstance, Room, Scene, Surface
 from sb3_mavsn.sim.render import Renderer
+from sb3_mavsn.world.labels import category_label
+from sb3_mavsn.world.model import Box, ObjectInstance, Room, Scene, Surface
 
 PLAIN = Surface((200, 200, 200), "plain")
 TABLE: Box = (1.2, 0.0, 2.4, 2.8, 0.75, 3.3)

@@ -25,9 +25,9 @@ from sb3_mavsn.mapping.prior import (
 )
 from sb3_mavsn.mapping.vg_aliases import DEFAULT_VG_ALIASES, THOR_V1_DROPPED, THOR_V1_NAMES
 from sb3_mavsn.scenes.families import load_scene
-from sb3_mavsn.scenes.labels import CATEGORY_IDS
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.labels import CATEGORY_IDS
+from sb3_mavsn.world.model import Scene
 
 VG_FIXTURE = Path(__file__).parent / "fixtures" / "vg_relationships_tiny.json"
 SAVN_DIR = Path(__file__).resolve().parents[2].parent / "shared" / "data" / "scene_prior_vg"

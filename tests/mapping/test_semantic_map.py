@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mavsn.mapping.benchmark import family_occupied_iou, map_occupied_iou, mapping_ms
+from sb3_mavsn.benchmarks.mapping import family_occupied_iou, map_occupied_iou, mapping_ms
 from sb3_mavsn.mapping.groundtruth import footprint_cells, ground_truth_map, oracle_tour_map, score_map, tour_poses
 from sb3_mavsn.mapping.semantic_map import (
     EXPLORED,
@@ -17,9 +17,9 @@ from sb3_mavsn.mapping.semantic_map import (
     MapFrame,
     SemanticMap,
 )
-from sb3_mavsn.scenes.labels import AGENT_LABEL, CATEGORY_IDS, CEILING_LABEL, FLOOR_LABEL, NUM_LABELS
-from sb3_mavsn.scenes.model import Box, ObjectInstance, Room, Scene, Surface
 from sb3_mavsn.sim.render import Renderer, View
+from sb3_mavsn.world.labels import AGENT_LABEL, CATEGORY_IDS, CEILING_LABEL, FLOOR_LABEL, NUM_LABELS
+from sb3_mavsn.world.model import Box, ObjectInstance, Room, Scene, Surface
 
 PLAIN = Surface((200, 200, 200), "plain")
 CAMERA_HEIGHT = 1.5

@@ -8,7 +8,7 @@ import pytest
 from sb3_mavsn.perception.frames import Frames, sample_frames
 from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
 from sb3_mavsn.perception.scores import confusion, iou_per_class, mean_iou
-from sb3_mavsn.scenes.labels import NUM_LABELS
+from sb3_mavsn.world.labels import NUM_LABELS
 
 
 def test_iou_on_a_hand_computed_case() -> None:

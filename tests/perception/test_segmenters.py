@@ -18,9 +18,9 @@ from sb3_mavsn.perception.segmenters import (
     make_segmenter,
 )
 from sb3_mavsn.scenes.families import load_scene
-from sb3_mavsn.scenes.labels import NUM_LABELS
 from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer, View
+from sb3_mavsn.world.labels import NUM_LABELS
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,8 @@ import math
 
 import pytest
 
-from sb3_mavsn.scenes.catalog import FLOOR, ROOM_TYPES, TEXTURES, Category
-from sb3_mavsn.scenes.categories import CATEGORIES, CATEGORY_BY_NAME, KNOWN_TARGETS, UNKNOWN_TARGETS
+from sb3_mavsn.world.catalog import FLOOR, ROOM_TYPES, TEXTURES, Category
+from sb3_mavsn.world.categories import CATEGORIES, CATEGORY_BY_NAME, KNOWN_TARGETS, UNKNOWN_TARGETS
 
 ROBOTHOR_TARGETS = frozenset({
     "AlarmClock", "Apple", "BaseballBat", "BasketBall", "Bowl", "GarbageCan",

@@ -9,13 +9,13 @@ import sys
 
 import pytest
 
-from sb3_mavsn.scenes.catalog import ROOM_TYPES
-from sb3_mavsn.scenes.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
 from sb3_mavsn.scenes.families import FAMILIES, clear_scene_cache, family_spec, load_scene, room_type_of, scene_split
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.scenes.validity import check_scene
 from sb3_mavsn.sim.navgrid import GRID_SIZE
 from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.catalog import ROOM_TYPES
+from sb3_mavsn.world.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
+from sb3_mavsn.world.model import Scene
 
 ROOM_SIDES = {"Kitchen": (4.0, 7.0), "LivingRoom": (4.5, 8.0), "Bedroom": (3.5, 6.0), "Bathroom": (2.5, 4.0)}
 SAMPLE = [("rooms", 0), ("rooms", 95), ("apartments", 60)]

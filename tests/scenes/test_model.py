@@ -9,9 +9,9 @@ from typing import Any
 import pytest
 
 from sb3_mavsn.scenes.families import load_scene
-from sb3_mavsn.scenes.labels import CATEGORY_IDS
-from sb3_mavsn.scenes.model import SCENE_FORMAT_VERSION, Scene, scene_from_json
 from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.labels import CATEGORY_IDS
+from sb3_mavsn.world.model import SCENE_FORMAT_VERSION, Scene, scene_from_json
 
 FIXTURE_OBJECTS = [
     ("Sofa", (0.5, 0.0, 0.5, 2.0, 0.8, 1.3)),

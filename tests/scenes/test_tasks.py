@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import pytest
 
-from sb3_mavsn.scenes.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
 from sb3_mavsn.scenes.families import FAMILIES, load_scene
 from sb3_mavsn.scenes.tasks import (
     MAX_TARGETS,
@@ -17,6 +16,7 @@ from sb3_mavsn.scenes.tasks import (
     task_set_json,
 )
 from sb3_mavsn.sim.navgrid import YAWS, reachable_mask
+from sb3_mavsn.world.categories import KNOWN_TARGETS, UNKNOWN_TARGETS
 
 PINNED = {
     ("rooms", "train", "known"): "3b19e92a52258eb041c91a4a4b242ed737bb332c70cb39f7eb3054c1f4f554be",

@@ -7,10 +7,10 @@ import math
 import numpy as np
 import pytest
 
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, YAWS, grid_to_world
 from sb3_mavsn.sim.simulator import NUM_ACTIONS, Action, Pose, Simulator
 from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.model import Scene
 
 A = Action
 # 4 m x 4 m: grid points 0..15 per axis, the shell leaves 1..14 free.

@@ -5,10 +5,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import grid_to_world
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Action, Pose, Simulator, footprint_distance, found_min_pixels
 from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.model import Scene
 
 A = Action
 # Agents stand at x = 1.875 (gx 7); the fridge's near face is at z = 1.375, so from gz 1

@@ -13,13 +13,14 @@ import numpy as np
 import pytest
 
 from sb3_mavsn.scenes.families import load_scene
-from sb3_mavsn.scenes.labels import AGENT_LABEL, CEILING_LABEL, FLOOR_LABEL, WALL_LABEL, category_label
-from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, grid_to_world
 from sb3_mavsn.sim.raycast import NEAR
-from sb3_mavsn.sim.render import AGENT_BODY_HALF_WIDTH, Renderer, View, camera_rotation
+from sb3_mavsn.sim.render import AGENT_BODY_HALF_WIDTH, Renderer, View
 from sb3_mavsn.sim.simulator import Pose, Simulator
 from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.camera import camera_rotation
+from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, FLOOR_LABEL, WALL_LABEL, category_label
+from sb3_mavsn.world.model import Scene
 
 W, H = 96, 64
 FORWARD = {0: (0.0, 1.0), 90: (1.0, 0.0), 180: (0.0, -1.0), 270: (-1.0, 0.0)}

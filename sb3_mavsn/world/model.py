@@ -14,7 +14,7 @@ import json
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
-from sb3_mavsn.scenes.catalog import ROOM_TYPES, TEXTURES
+from sb3_mavsn.world.catalog import ROOM_TYPES, TEXTURES
 
 SCENE_FORMAT_VERSION = 1
 """Bump when the JSON layout changes; :func:`scene_from_json` rejects other versions."""
@@ -184,7 +184,7 @@ def scene_from_json(text: str) -> Scene:
 
     :raises ValueError: on invalid JSON or any missing or ill-typed field, naming it.
     """
-    from sb3_mavsn.scenes.labels import CATEGORY_IDS
+    from sb3_mavsn.world.labels import CATEGORY_IDS
 
     try:
         data = json.loads(text)

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from sb3_mavsn.scenes.categories import CATEGORIES
+from sb3_mavsn.world.categories import CATEGORIES
 
 STRUCTURE_LABELS: tuple[str, ...] = ("Floor", "Wall", "Ceiling", "Agent")
 FLOOR_LABEL, WALL_LABEL, CEILING_LABEL, AGENT_LABEL = range(len(STRUCTURE_LABELS))

@@ -1,6 +1,6 @@
 """The object-category catalog: every AI2-THOR object type the procedural houses use.
 
-Each entry is a :class:`~sb3_mavsn.scenes.catalog.Category` (see there for the meaning of the
+Each entry is a :class:`~sb3_mavsn.world.catalog.Category` (see there for the meaning of the
 fields). Furniture comes first, then objects; the order is part of the interface because
 category ids and semantic labels derive from it, so append new categories at the end of
 their group only when a version bump of the scene data is acceptable.
@@ -15,7 +15,7 @@ Modelling choices
   is one board of it, so it is not used). Wall-mounted types (Painting, Mirror, TowelHolder,
   ToiletPaperHanger...) and closed containers (Cabinet, Drawer) are left out.
 * Objects rest only on furniture or the floor, never on other objects, so ``on`` names
-  ``"surface"`` furniture or :data:`~sb3_mavsn.scenes.catalog.FLOOR` and ``inside`` names
+  ``"surface"`` furniture or :data:`~sb3_mavsn.world.catalog.FLOOR` and ``inside`` names
   ``"open"`` furniture. Every room type an object lists has at least one of its receptacles,
   and a guaranteed object (``min_count >= 1``) always has a guaranteed receptacle there.
 * Colours overlap on purpose: Apple/Tomato/Plunger are red, Mug/Cup/Bowl/Plate and
@@ -58,7 +58,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 from typing import Any
 
-from sb3_mavsn.scenes.catalog import FLOOR, Category
+from sb3_mavsn.world.catalog import FLOOR, Category
 
 Size = tuple[float, float, float]
 RGB = tuple[int, int, int]

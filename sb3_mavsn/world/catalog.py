@@ -1,6 +1,6 @@
 """Schema of the object-category catalog and the lookup helpers over it.
 
-The catalog data itself lives in :mod:`sb3_mavsn.scenes.categories`; this module only
+The catalog data itself lives in :mod:`sb3_mavsn.world.categories`; this module only
 defines what one entry means, so the generator, the renderer and the tests share one
 vocabulary.
 
