@@ -31,11 +31,11 @@ def _sim() -> dict:
 
 
 def _perception() -> dict:
+    from sb3_mavsn.benchmarks.mapping import map_occupied_iou, mapping_ms
     from sb3_mavsn.comm.autoencoder import compression_ratio
     from sb3_mavsn.comm.training import autoencoder_iou
-    from sb3_mavsn.benchmarks.mapping import map_occupied_iou, mapping_ms
+    from sb3_mavsn.perception.learned import learned_miou, segmenter_ms
     from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
-    from sb3_mavsn.perception.segmenters import learned_miou, segmenter_ms
 
     rooms, apartments = nearest_colour_miou("rooms"), nearest_colour_miou("apartments")
     return {
@@ -59,8 +59,8 @@ def _env() -> dict:
 
 
 def _train() -> dict:
-    from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
     from sb3_mavsn.benchmarks.train import ppo_decisions_per_second
+    from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
 
     return {
         "ppo_agent_decisions_per_s": round(ppo_decisions_per_second(SpatialMAVSNPolicy), 1),

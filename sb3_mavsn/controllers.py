@@ -18,10 +18,7 @@ from typing import Any, Protocol
 import numpy as np
 
 from sb3_mavsn.envs.config import EnvConfig
-from sb3_mavsn.mapping.semantic_map import EXPLORED, OCCUPIED
-
-TARGET_CHANNEL = EXPLORED + 1
-"""Channel of the map observation holding the targets' key-object layer."""
+from sb3_mavsn.envs.spaces import EXPLORED_CHANNEL, OCCUPIED_CHANNEL, TARGET_CHANNEL, action_space
 
 
 class Controller(Protocol):
@@ -36,7 +33,7 @@ class RandomController:
     """Uniformly random actions from the env's action space."""
 
     def __init__(self, config: EnvConfig) -> None:
-        self.n = config.grid**2 if config.action_mode == "subgoal" else 7
+        self.n = action_space(config.action_mode, config.grid).n
         self.rng = np.random.default_rng()
 
     def reset(self, seed: int | None = None) -> None:
@@ -55,7 +52,7 @@ class FrontierController:
                 f"the frontier controller needs observation='map' and action_mode='subgoal', "
                 f"got observation={config.observation!r}, action_mode={config.action_mode!r}"
             )
-        self.grid = config.grid
+        self.subgoals = config.subgoals
         self.rng = np.random.default_rng()
         self._last: dict[int, tuple[int, tuple[int, int]]] = {}
         self._given_up: dict[int, set[int]] = {}
@@ -64,20 +61,16 @@ class FrontierController:
         self.rng = np.random.default_rng(seed)
         self._last, self._given_up = {}, {}
 
-    def _agent_cell(self, pose: np.ndarray) -> tuple[int, int]:
-        g = self.grid
-        return (min(int((pose[0] + 1) / 2 * g), g - 1), min(int((pose[1] + 1) / 2 * g), g - 1))
-
     def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
         maps = observation["map"]
-        here = self._agent_cell(observation["pose"])
+        here = self.subgoals.cell_of_pose(observation["pose"])
         given_up = self._given_up.setdefault(agent, set())
         if agent in self._last:
             goal, cell = self._last[agent]
             if cell == here:
                 given_up.add(goal)
-        explored = maps[EXPLORED] > 0
-        free = explored & (maps[OCCUPIED] == 0)
+        explored = maps[EXPLORED_CHANNEL] > 0
+        free = explored & (maps[OCCUPIED_CHANNEL] == 0)
         unexplored = np.pad(~explored, 1, constant_values=True)
         beside_unknown = unexplored[:-2, 1:-1] | unexplored[2:, 1:-1] | unexplored[1:-1, :-2] | unexplored[1:-1, 2:]
         for candidates in (maps[TARGET_CHANNEL] > 0, free & beside_unknown):
@@ -85,7 +78,7 @@ class FrontierController:
             if goal is not None:
                 break
         else:
-            goal = int(self.rng.integers(self.grid**2))
+            goal = int(self.rng.integers(self.subgoals.num_actions))
         self._last[agent] = (goal, here)
         return goal
 
@@ -93,7 +86,7 @@ class FrontierController:
         cells = np.argwhere(candidates)
         if not len(cells):
             return None
-        flat = cells[:, 0] * self.grid + cells[:, 1]
+        flat = self.subgoals.action(cells[:, 0], cells[:, 1])
         keep = ~np.isin(flat, list(given_up))
         cells, flat = cells[keep], flat[keep]
         if not len(cells):

@@ -44,6 +44,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.checks import is_int
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
@@ -239,7 +240,7 @@ def train(
     if algo not in ALGOS:
         raise ValueError(f"unknown algo {algo!r}; expected one of {sorted(ALGOS)}")
     spec_options(env_id)
-    if isinstance(timesteps, bool) or not isinstance(timesteps, int) or timesteps < (0 if imitate_decisions else 1):
+    if not is_int(timesteps) or timesteps < (0 if imitate_decisions else 1):
         raise ValueError(
             f"timesteps is {timesteps!r}; expected a positive integer (or 0 with --imitate-decisions: imitation only)"
         )

@@ -26,6 +26,7 @@ from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 import sb3_mavsn
+from sb3_mavsn.checks import is_int
 
 
 class FinalInfoMarkovVectorEnv(MarkovVectorEnv):
@@ -103,7 +104,7 @@ def make_vec_env(env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | 
     :param seed: seeds the first reset (copy ``i`` gets ``seed + i``); ``PPO(seed=...)`` works too.
     :raises ValueError: for an unknown id or option, a bad value, or ``n_envs < 1``.
     """
-    if isinstance(n_envs, bool) or not isinstance(n_envs, int) or n_envs < 1:
+    if not is_int(n_envs) or n_envs < 1:
         raise ValueError(f"n_envs is {n_envs!r}; expected a positive integer")
     par_env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
     markov = FinalInfoMarkovVectorEnv(par_env)

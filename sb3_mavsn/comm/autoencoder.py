@@ -53,6 +53,7 @@ from torch import nn
 from torch.nn import functional as F  # noqa: N812 - the universal torch spelling
 
 from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.checks import is_int
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED
 from sb3_mavsn.weights_io import load_payload
 
@@ -96,7 +97,7 @@ class CodecConfig:
     def __post_init__(self) -> None:
         for name in ("hidden", "width", "code", "cap"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"{name} is {value!r}; expected a positive integer")
 
     @classmethod

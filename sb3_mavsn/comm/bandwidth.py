@@ -20,6 +20,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.mapping.semantic_map import NUM_CHANNELS
 from sb3_mavsn.world.labels import NUM_CATEGORIES
 
@@ -37,9 +38,9 @@ def encode_found(category: int, finder: int) -> bytes:
 
     :raises ValueError: for a category outside ``0 .. K - 1`` or a finder outside ``0 .. 255``.
     """
-    if isinstance(category, bool) or not isinstance(category, int | np.integer) or not 0 <= category < NUM_CATEGORIES:
+    if not is_integer(category) or not 0 <= category < NUM_CATEGORIES:
         raise ValueError(f"category is {category!r}; expected a category index in 0..{NUM_CATEGORIES - 1}")
-    if isinstance(finder, bool) or not isinstance(finder, int | np.integer) or not 0 <= finder < 256:
+    if not is_integer(finder) or not 0 <= finder < 256:
         raise ValueError(f"finder is {finder!r}; expected an agent id in 0..255")
     return bytes((int(category), int(finder)))
 
@@ -64,7 +65,7 @@ class BandwidthMeter:
 
     def __init__(self, num_agents: int, message_bytes: int, raw_bytes: int) -> None:
         for name, value in (("num_agents", num_agents), ("message_bytes", message_bytes), ("raw_bytes", raw_bytes)):
-            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            if not is_integer(value) or value < 1:
                 raise ValueError(f"{name} is {value!r}; expected a positive integer")
         self.num_agents = int(num_agents)
         self.message_bytes = int(message_bytes)
@@ -82,7 +83,7 @@ class BandwidthMeter:
         self.found_bytes = 0
 
     def _receivers(self, sender: int, receivers: Sequence[int]) -> list[int]:
-        if isinstance(sender, bool) or not isinstance(sender, int | np.integer) or not 0 <= sender < self.num_agents:
+        if not is_integer(sender) or not 0 <= sender < self.num_agents:
             raise ValueError(f"sender is {sender!r}; expected an agent id in 0..{self.num_agents - 1}")
         out = [int(r) for r in receivers]
         if len(set(out)) != len(out) or any(not 0 <= r < self.num_agents or r == sender for r in out):
@@ -100,15 +101,19 @@ class BandwidthMeter:
             self.received_bytes[r] += size
         return len(receivers) * size
 
-    def map_round(self, sender: int, receivers: Sequence[int]) -> int:
+    def map_round(self, sender: int, receivers: Sequence[int], size: int | None = None) -> int:
         """Count ``sender``'s map message to each of ``receivers``; returns the bytes sent.
 
-        :raises ValueError: for an unknown sender, or receivers that repeat, are unknown or
-            include the sender.
+        :param size: bytes of this message when it differs from :attr:`message_bytes` (a
+            :class:`~sb3_mavsn.comm.autoencoder.MapLink` codes only what changed since the last one).
+        :raises ValueError: for an unknown sender, receivers that repeat, are unknown or include
+            the sender, or a negative size.
         """
         chosen = self._receivers(sender, receivers)
+        if size is not None and (not is_integer(size) or size < 0):
+            raise ValueError(f"size is {size!r}; expected a message size in bytes >= 0")
         self.map_rounds += 1
-        return self._count(int(sender), chosen, self.message_bytes)
+        return self._count(int(sender), chosen, self.message_bytes if size is None else int(size))
 
     def found_event(self, finder: int, receivers: Sequence[int] | None = None) -> int:
         """Count a found-event message from ``finder`` to ``receivers`` (every other agent when ``None``)."""

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from tqdm import tqdm
 
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.mapping.groundtruth import tour_poses
 from sb3_mavsn.mapping.semantic_map import MAP_CAP, NUM_CHANNELS, MapFrame, SemanticMap
 from sb3_mavsn.scenes.families import FAMILIES
@@ -64,7 +65,7 @@ def choose_scenes(count: int, split: str = "train") -> list[tuple[str, int]]:
     layouts = sorted({i // 5 for i in apartments})
     by_layout = [[i for i in apartments if i // 5 == layout] for layout in layouts]
     available = sum(map(len, rooms)) + len(apartments)
-    if isinstance(count, bool) or not isinstance(count, int | np.integer) or not 1 <= count <= available:
+    if not is_integer(count) or not 1 <= count <= available:
         raise ValueError(f"scenes is {count!r}; expected an integer in 1..{available} ({split} scenes)")
     n_rooms, n_apartments = count - count // 2, count // 2
     chosen = [("rooms", rooms[k % len(rooms)][k // len(rooms)]) for k in range(n_rooms)]
@@ -220,7 +221,7 @@ def gather_scene(
     :raises ValueError: for a negative count or an unknown scene.
     """
     for name, value in (("views", views), ("walks", walks), ("walk_steps", walk_steps)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        if not is_integer(value) or value < 0:
             raise ValueError(f"{name} is {value!r}; expected a non-negative integer")
     scene = _load_scene(family, index)
     rng = np.random.default_rng([seed, index, len(family)])

@@ -33,6 +33,7 @@ import torch
 from torch.nn import functional as F  # noqa: N812 - the universal torch spelling
 from tqdm import tqdm
 
+from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.comm.autoencoder import (
     BLOCK,
     FRAME_SHAPE,
@@ -92,11 +93,11 @@ class TrainConfig:
     def __post_init__(self) -> None:
         for name in ("lr", "class_weight"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+            if not is_number(value) or not value > 0:
                 raise ValueError(f"{name} is {value!r}; expected a positive number")
         for name in ("batch", "views", "steps"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+            if not is_int(value) or value < 1:
                 raise ValueError(f"{name} is {value!r}; expected a positive integer")
 
 

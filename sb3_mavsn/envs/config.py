@@ -19,6 +19,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, fields
 
+from sb3_mavsn.checks import is_int, is_number
+from sb3_mavsn.envs.spaces import PoseCodec, SubgoalGrid
 from sb3_mavsn.scenes.families import family_spec
 from sb3_mavsn.scenes.tasks import OBJECT_SETS, TASK_SET_SIZES
 
@@ -110,11 +112,11 @@ class EnvConfig:
             ("macro_steps", 1, 100),
         ):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
+            if not is_int(value) or not low <= value <= high:
                 raise ValueError(f"{name} is {value!r}; expected an integer in {low}..{high}")
         for name in ("alpha", "beta", "found_reward", "success_reward", "step_penalty"):
             value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
+            if not is_number(value) or not math.isfinite(value):
                 raise ValueError(f"{name} is {value!r}; expected a finite number")
         if self.horizon not in (-30, 0, 30, 60):
             raise ValueError(f"horizon is {self.horizon!r}; expected one of (-30, 0, 30, 60)")
@@ -133,6 +135,16 @@ class EnvConfig:
     def grid(self) -> int:
         """G: sub-goal cells (and policy-map cells) per side."""
         return round(MAP_EXTENT[self.family] / SUBGOAL_CELL)
+
+    @property
+    def subgoals(self) -> SubgoalGrid:
+        """The sub-goal grid (action <-> cell <-> point)."""
+        return SubgoalGrid(self.grid, SUBGOAL_CELL)
+
+    @property
+    def poses(self) -> PoseCodec:
+        """The pose coding of the map observation."""
+        return PoseCodec(MAP_EXTENT[self.family])
 
     @classmethod
     def from_kwargs(cls, **kwargs: object) -> EnvConfig:

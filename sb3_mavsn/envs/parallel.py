@@ -40,6 +40,15 @@ Communication
     Found events (2 bytes: category id, finder) are broadcast to all agents in every
     sharing mode, so every agent knows when the task is complete. ``info`` counts the bytes.
 
+Structure
+    The class orchestrates one decision: perception (:mod:`sb3_mavsn.perception.segmenters`),
+    mapping (:class:`~sb3_mavsn.envs.knowledge.AgentKnowledge`), communication
+    (:class:`~sb3_mavsn.comm.protocol.CommProtocol`), the low level
+    (:mod:`sb3_mavsn.planning.lowlevel`), rewards (:mod:`sb3_mavsn.envs.rewards`), observations
+    (:class:`~sb3_mavsn.envs.observations.ObservationBuilder`) and the teacher
+    (:mod:`sb3_mavsn.envs.teacher`); spaces and codings are named in :mod:`sb3_mavsn.envs.spaces`
+    (docs/architecture.md).
+
 Arguments
     See :class:`~sb3_mavsn.envs.config.EnvConfig`; ``render_mode="rgb_array"`` draws the top
     view with the agents' paths above their egocentric views.
@@ -57,23 +66,24 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
-from sb3_mavsn.envs.config import MAP_EXTENT, SUBGOAL_CELL, EnvConfig
-from sb3_mavsn.envs.knowledge import AgentKnowledge, visible_near_targets
-from sb3_mavsn.envs.rewards import DistanceFields
-from sb3_mavsn.mapping.pooling import max_pool
+from sb3_mavsn.checks import is_integer
+from sb3_mavsn.comm.protocol import CommProtocol
+from sb3_mavsn.envs.config import MAP_EXTENT, EnvConfig
+from sb3_mavsn.envs.knowledge import AgentKnowledge
+from sb3_mavsn.envs.observations import ObservationBuilder
+from sb3_mavsn.envs.rewards import DistanceFields, subgoal_reward
+from sb3_mavsn.envs.spaces import OCCUPIED_CHANNEL, action_space
+from sb3_mavsn.envs.teacher import teacher_subgoal
 from sb3_mavsn.mapping.prior import load_graph, related_categories
-from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MAP_CAP, MapFrame, SemanticMap
-from sb3_mavsn.planning.bfs import next_action
+from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MapFrame
+from sb3_mavsn.perception.segmenters import make_segmenter
+from sb3_mavsn.planning.lowlevel import low_level_action, macro_step
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.scenes.tasks import Task, load_task_set
-from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_shape
-from sb3_mavsn.sim.simulator import NUM_ACTIONS, Action, Simulator
-from sb3_mavsn.world.labels import CATEGORY_IDS, NUM_CATEGORIES
+from sb3_mavsn.sim.navgrid import YAW_STEP
+from sb3_mavsn.sim.simulator import Action, Simulator
 
 RENDER_PIXELS_PER_METRE = 60
-FOUND_EVENT_BYTES = 2
-"""Bytes of a found event: the category id and the finder's index."""
-POSE_FEATURES = 5
 
 
 @functools.lru_cache(maxsize=1)
@@ -92,31 +102,29 @@ class MAVSNParallelEnv(ParallelEnv):
     def __init__(self, render_mode: str | None = None, **options: Any) -> None:
         if render_mode not in (None, "rgb_array"):
             raise ValueError(f"render_mode is {render_mode!r}; expected None or 'rgb_array'")
-        self.config = EnvConfig.from_kwargs(**options)
+        self.config = cfg = EnvConfig.from_kwargs(**options)
         self.render_mode = render_mode
-        self.possible_agents = [f"agent_{i}" for i in range(self.config.num_agents)]
-        n_actions = self.config.grid**2 if self.config.action_mode == "subgoal" else NUM_ACTIONS
-        self._observation_spaces = {agent: self._make_observation_space() for agent in self.possible_agents}
-        self._action_spaces = {agent: spaces.Discrete(n_actions) for agent in self.possible_agents}
+        self.possible_agents = [f"agent_{i}" for i in range(cfg.num_agents)]
+        self._observer = ObservationBuilder(cfg)
+        self._observation_spaces = {agent: self._observer.space for agent in self.possible_agents}
+        self._action_spaces = {agent: action_space(cfg.action_mode, cfg.grid) for agent in self.possible_agents}
         self.agents: list[str] = []
-        tasks = load_task_set(self.config.family, self.config.split, self.config.objects)
-        start, stop = self.config.task_range or (0, len(tasks))
+        tasks = load_task_set(cfg.family, cfg.split, cfg.objects)
+        start, stop = cfg.task_range or (0, len(tasks))
         self._tasks: tuple[Task, ...] = tasks[start:stop]
         self._rng = np.random.default_rng()
         # Load the shipped networks now, so a missing or broken file fails here, not mid-episode.
-        self._segmenter = None
-        if self.config.segmentation == "learned":
-            from sb3_mavsn.perception.segmenters import make_segmenter
-
-            self._segmenter = make_segmenter("learned")
+        self._segmenter = make_segmenter(cfg.segmentation)
+        self._needs_rgb = cfg.observation == "rgb" or self._segmenter.needs_rgb
+        self._shares_maps = cfg.sharing == "comm" and cfg.num_agents > 1
         self._codec = None
-        self._links: list[Any] = []
-        if self.config.sharing == "comm" and self.config.codec == "autoencoder" and self.config.num_agents > 1:
+        if self._shares_maps and cfg.codec == "autoencoder":
             from sb3_mavsn.comm.autoencoder import MapCodec
 
             self._codec = MapCodec.load()
         self._sim: Simulator | None = None
         self._know: list[AgentKnowledge] = []
+        self._comm: CommProtocol | None = None
         self.task: Task | None = None
         self.task_index: int | None = None
 
@@ -129,25 +137,6 @@ class MAVSNParallelEnv(ParallelEnv):
     def num_tasks(self) -> int:
         """Number of tasks in the environment's task set."""
         return len(self._tasks)
-
-    # ------------------------------------------------------------------ spaces
-    def _make_observation_space(self) -> spaces.Dict:
-        cfg = self.config
-        common = {
-            "last_action": spaces.Box(0.0, 1.0, (NUM_ACTIONS,), np.float32),
-            "targets": spaces.Box(0.0, 1.0, (NUM_CATEGORIES,), np.float32),
-        }
-        if cfg.observation == "rgb":
-            rgb = spaces.Box(0, 255, (3, cfg.resolution, cfg.resolution), np.uint8)
-            return spaces.Dict({"rgb": rgb, **common})
-        grid = cfg.grid
-        return spaces.Dict(
-            {
-                "map": spaces.Box(0, MAP_CAP, (NUM_CATEGORIES + 4, grid, grid), np.uint8),
-                "pose": spaces.Box(-1.0, 1.0, (POSE_FEATURES,), np.float32),
-                **common,
-            }
-        )
 
     def observation_space(self, agent: str) -> spaces.Dict:
         """The (per-agent, identical) observation space; the same object on every call."""
@@ -168,7 +157,7 @@ class MAVSNParallelEnv(ParallelEnv):
         index = (options or {}).get("task_index")
         if index is None:
             index = int(self._rng.integers(len(self._tasks)))
-        elif isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < len(self._tasks):
+        elif not is_integer(index) or not 0 <= index < len(self._tasks):
             raise ValueError(f"task_index is {index!r}; expected 0..{len(self._tasks) - 1}")
         self.task_index = int(index)
         cfg = self.config
@@ -182,99 +171,73 @@ class MAVSNParallelEnv(ParallelEnv):
         cells = round(MAP_EXTENT[cfg.family] / CELL_SIZE)
         frame = MapFrame.of(scene, shape=(cells, cells))
         self._know = [AgentKnowledge.new(frame, task.targets, related) for _ in range(cfg.num_agents)]
-        if self._codec is not None:
-            from sb3_mavsn.comm.autoencoder import MapLink
-
-            self._links = [MapLink(self._codec) for _ in range(cfg.num_agents)]
+        self._comm = CommProtocol(cfg.num_agents, frame.shape, self._codec)
         for a, know in enumerate(self._know):
             pose = sim.poses[a]
             know.last_point = (pose.gx, pose.gz)
             know.path = [pose]
         self._step_count = 0
         self._perceive()
-        self._communicate()
+        self._share()
         self.agents = list(self.possible_agents)
         return self._observations(), self._infos()
 
-    # ------------------------------------------------------------- perception
-    def _needs_rgb(self) -> bool:
-        return self.config.observation == "rgb" or self.config.segmentation == "learned"
-
-    def _segment(self, view: Any) -> np.ndarray:
-        if self._segmenter is None:
-            return view.semantic
-        return self._segmenter.segment(view)
-
+    # ---------------------------------------------------- perceive and share
     def _perceive(self) -> None:
-        """Every active agent looks and maps what it sees."""
+        """Every active agent looks, segments and maps what it sees."""
         sim = self._sim
         assert sim is not None
         cam_h = sim.scene.camera_height
         for a, know in enumerate(self._know):
             if sim.done[a]:
                 continue
-            view = sim.view(a, rgb=self._needs_rgb())
-            know.semantic = self._segment(view)
+            view = sim.view(a, rgb=self._needs_rgb)
+            know.semantic = self._segmenter.segment(view)
             know.depth = view.depth
             pose = sim.poses[a]
             x, z = sim.position(a)
             know.own.update(know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
 
-    def _communicate(self) -> None:
-        """One round of map sharing under ``sharing="comm"``."""
-        if self.config.sharing != "comm" or self.config.num_agents == 1:
+    def _share(self) -> None:
+        """One round of map sharing under ``sharing="comm"``; every fused map then holds its own map."""
+        if self.config.sharing != "comm":
             return
-        from sb3_mavsn.comm.area import receivers
-
-        sim = self._sim
-        assert sim is not None
-        positions = np.array([sim.position(a) for a in range(sim.num_agents)])
-        yaws = np.array([p.yaw for p in sim.poses], dtype=np.float64)
-        for a, know in enumerate(self._know):
-            targets = receivers(positions, yaws, a)
-            if not targets:
-                continue
-            own = know.own.data
-            if self._codec is None:
-                decoded, size = own, own.nbytes
-            else:  # the link codes only what changed since the sender's last message
-                message = self._links[a].send(own)
-                decoded, size = self._links[a].receive(message, own.shape), message.nbytes
-            know.bytes_sent += size * len(targets)
-            for r in targets:
-                self._know[r].fused.merge(decoded)
-                self._know[r].bytes_received += size
-
-    def _broadcast_found(self, finder: int, targets: tuple[str, ...]) -> None:
-        for target in targets:
-            for r, know in enumerate(self._know):
-                know.found.add(target)
-                if r != finder:
-                    know.bytes_received += FOUND_EVENT_BYTES
-            self._know[finder].bytes_sent += FOUND_EVENT_BYTES * (len(self._know) - 1)
+        sim, comm = self._sim, self._comm
+        assert sim is not None and comm is not None
+        if self._shares_maps:
+            positions = np.array([sim.position(a) for a in range(sim.num_agents)])
+            yaws = np.array([p.yaw for p in sim.poses], dtype=np.float64)
+            comm.map_round(positions, yaws, [k.own for k in self._know], [k.fused for k in self._know])
+        for know in self._know:
+            know.fused.merge(know.own)
 
     # -------------------------------------------------------------- low level
     def _low_level_action(self, a: int, first: bool) -> int | None:
-        """The BFS controller's primitive action for agent ``a`` (``None``: sub-goal reached)."""
+        """Agent ``a``'s primitive action from :func:`~sb3_mavsn.planning.lowlevel.low_level_action`."""
         sim, know = self._sim, self._know[a]
-        assert sim is not None and know.semantic is not None and know.depth is not None
-        remaining = tuple(t for t in sim.targets if t not in know.found)
-        if not remaining:
+        assert sim is not None
+        if sim.done[a]:
             return int(Action.DONE)
+        assert know.semantic is not None and know.depth is not None
         pose = sim.poses[a]
-        if visible_near_targets(know.semantic, know.depth, pose, remaining, sim.min_pixels):
-            return int(Action.FOUND)
-        occupied = know.own.marked([NUM_CATEGORIES])
-        goal = know.subgoal if know.subgoal is not None else (pose.gx, pose.gz)
-        action = next_action(pose, goal, occupied, sim.scene.bounds, know.blocked, horizon=self.config.horizon)
-        if action is None:
-            return int(Action.ROTATE_RIGHT) if first else None
-        return int(action)
+        return low_level_action(
+            pose,
+            know.semantic,
+            know.depth,
+            remaining=tuple(t for t in sim.targets if t not in know.found),
+            occupied=know.own.marked([OCCUPIED_CHANNEL]),
+            goal=know.subgoal if know.subgoal is not None else (pose.gx, pose.gz),
+            bounds=sim.scene.bounds,
+            blocked=know.blocked,
+            min_pixels=sim.min_pixels,
+            horizon=self.config.horizon,
+            first=first,
+        )
 
     def _primitive_step(self, actions: list[int]) -> tuple[list[float], bool]:
         """Apply one primitive step for all agents; returns extra rewards and whether a target was found."""
-        sim = self._sim
-        assert sim is not None
+        sim, comm = self._sim, self._comm
+        assert sim is not None and comm is not None
         before = [sim.poses[a] for a in range(sim.num_agents)]
         result = sim.step(actions)
         self._step_count += 1
@@ -292,7 +255,9 @@ class MAVSNParallelEnv(ParallelEnv):
             if result.found[a]:
                 any_found = True
                 extra[a] += self.config.found_reward * len(result.found[a])
-                self._broadcast_found(a, result.found[a])
+                for other in self._know:
+                    other.found.update(result.found[a])
+                comm.found_events(a, len(result.found[a]))
             if sim.poses[a] != before[a]:
                 know.path.append(sim.poses[a])
         if any_found:
@@ -300,35 +265,13 @@ class MAVSNParallelEnv(ParallelEnv):
         self._perceive()
         return extra, any_found
 
-    def _subgoal_point(self, action: int) -> tuple[int, int]:
-        g = self.config.grid
-        u, v = divmod(int(action), g)
-        nx, nz = grid_shape(self._sim.scene.bounds)  # type: ignore[union-attr]
-        cells_per_subgoal = SUBGOAL_CELL / GRID_SIZE
-        gx = int((u + 0.5) * cells_per_subgoal)
-        gz = int((v + 0.5) * cells_per_subgoal)
-        return min(gx, nx - 1), min(gz, nz - 1)
-
     def teacher_subgoal(self, agent: str) -> int:
-        """Privileged sub-goal: the cell holding the centre of the unfound target instance the agent reaches
-        first (geodesically, in the real scene; :meth:`DistanceFields.nearest_target_centre`); the agent's
-        own cell when there is none. Not an observation: the teacher of :mod:`sb3_mavsn.policies.imitation`.
-
-        Why the object's cell and not the cell of the nearest point from which it is near: the low
-        level walks towards the object and so ends up facing it, where at the near point it may face
-        away and never see it. On 60 rooms test tasks (N = 3, known objects) the object teacher reaches
-        SR 98.3 / SPL 70.4, the near-point teacher SR 70 / SPL 48.6 (40 tasks).
-        """
+        """Privileged sub-goal of :mod:`sb3_mavsn.envs.teacher` for ``agent`` (not an observation)."""
         sim = self._sim
         if sim is None or agent not in self.possible_agents:
             raise ValueError(f"teacher_subgoal({agent!r}): expected one of {self.possible_agents} after reset()")
         a = self.possible_agents.index(agent)
-        pose = sim.poses[a]
-        x, z = self._fields.nearest_target_centre(pose.gx, pose.gz) or sim.position(a)
-        x0, z0 = sim.scene.bounds[:2]
-        g = self.config.grid
-        u, v = (min(max(int(c // SUBGOAL_CELL), 0), g - 1) for c in (x - x0, z - z0))
-        return u * g + v
+        return teacher_subgoal(self._fields, sim.poses[a], sim.position(a), self.config.subgoals, sim.scene.bounds)
 
     # ------------------------------------------------------------------- step
     def step(self, actions: dict[str, int]) -> tuple[dict, dict, dict, dict, dict]:
@@ -345,47 +288,44 @@ class MAVSNParallelEnv(ParallelEnv):
             if isinstance(act, np.ndarray) and act.shape == () and np.issubdtype(act.dtype, np.integer):
                 act = act.item()  # what SB3's predict returns for one observation
             space = self.action_space(agent)
-            if isinstance(act, bool) or not isinstance(act, int | np.integer) or not 0 <= act < space.n:
+            if not is_integer(act) or not 0 <= act < space.n:
                 raise ValueError(f"action {act!r} of {agent} is outside {space}")
             chosen.append(int(act))
         was_done = list(sim.done)
-        rewards = [0.0] * sim.num_agents
-        if self.config.action_mode == "primitive":
+        cfg = self.config
+        if cfg.action_mode == "primitive":
             extra, _ = self._primitive_step(chosen)
             points = [(p.gx, p.gz) for p in sim.poses]
         else:
             points = []
             for a, know in enumerate(self._know):
-                know.subgoal = self._subgoal_point(chosen[a])
+                know.subgoal = cfg.subgoals.point(chosen[a], sim.scene.bounds)
                 know.blocked = set()
                 points.append(know.subgoal)
             extra = [0.0] * sim.num_agents
-            for k in range(self.config.macro_steps):
-                if self._step_count >= self.config.max_steps or all(sim.done):
-                    break
-                planned = [
-                    int(Action.DONE) if sim.done[a] else self._low_level_action(a, first=k == 0)
-                    for a in range(sim.num_agents)
-                ]
-                if any(p is None for p in planned):
-                    break
-                step_extra, found = self._primitive_step([int(p) for p in planned])  # type: ignore[arg-type]
-                extra = [e + s for e, s in zip(extra, step_extra, strict=True)]
-                if found:
-                    break
-        cfg = self.config
+
+            def apply(planned: list[int]) -> bool:
+                step_extra, found = self._primitive_step(planned)
+                extra[:] = [e + s for e, s in zip(extra, step_extra, strict=True)]
+                return found
+
+            macro_step(
+                cfg.macro_steps,
+                can_continue=lambda: self._step_count < cfg.max_steps and not all(sim.done),
+                plan=lambda first: [self._low_level_action(a, first) for a in range(sim.num_agents)],
+                apply=apply,
+            )
+        rewards = [0.0] * sim.num_agents
         for a, know in enumerate(self._know):
             if was_done[a]:
                 continue
-            old_to, old_ko = self._fields.distances(*know.last_point)
-            new_to, new_ko = self._fields.distances(*points[a])
-            rewards[a] = cfg.alpha * (old_to - new_to) + cfg.beta * (old_ko - new_ko) + extra[a]
+            rewards[a] = subgoal_reward(self._fields, know.last_point, points[a], cfg.alpha, cfg.beta) + extra[a]
             know.last_point = points[a]
         terminated = all(sim.done)
         truncated = not terminated and self._step_count >= cfg.max_steps
         if terminated and sim.success:
             rewards = [r + cfg.success_reward if not was_done[a] else r for a, r in enumerate(rewards)]
-        self._communicate()
+        self._share()
         observations, infos = self._observations(), self._infos()
         names = self.possible_agents
         reward_d = {n: float(rewards[a]) for a, n in enumerate(names)}
@@ -397,57 +337,12 @@ class MAVSNParallelEnv(ParallelEnv):
 
     # ------------------------------------------------------------ observations
     def _observations(self) -> dict[str, dict[str, np.ndarray]]:
-        sim = self._sim
-        assert sim is not None
-        cfg = self.config
-        central = None
-        if cfg.sharing == "central" and cfg.observation == "map":
-            central = SemanticMap(self._know[0].own.frame)
-            for know in self._know:
-                central.merge(know.own)
-        out = {}
-        for a, name in enumerate(self.possible_agents):
-            know = self._know[a]
-            last = np.zeros(NUM_ACTIONS, dtype=np.float32)
-            if know.last_action >= 0:
-                last[know.last_action] = 1.0
-            targets = np.zeros(NUM_CATEGORIES, dtype=np.float32)
-            for t in sim.targets:
-                if t not in know.found:
-                    targets[CATEGORY_IDS[t]] = 1.0
-            if cfg.observation == "rgb":
-                rgb = sim.view(a, rgb=True).rgb
-                out[name] = {
-                    "rgb": np.ascontiguousarray(rgb.transpose(2, 0, 1)),
-                    "last_action": last,
-                    "targets": targets,
-                }
-                continue
-            if central is not None:
-                fused = central
-            elif cfg.sharing == "comm":
-                know.fused.merge(know.own)
-                fused = know.fused
-            else:
-                fused = know.own
-            pose = sim.poses[a]
-            x, z = sim.position(a)
-            cam_h = sim.scene.camera_height
-            keys = know.keys.compute(fused, know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
-            block = round(SUBGOAL_CELL / CELL_SIZE)
-            pooled = np.concatenate([max_pool(fused.data, block), max_pool(keys, block)], axis=0)
-            extent = MAP_EXTENT[cfg.family]
-            yaw = np.deg2rad(pose.yaw)
-            pose_vec = np.array(
-                [2 * x / extent - 1, 2 * z / extent - 1, np.sin(yaw), np.cos(yaw), pose.horizon / 60.0],
-                dtype=np.float32,
-            )
-            out[name] = {"map": pooled, "pose": pose_vec, "last_action": last, "targets": targets}
-        return out
+        assert self._sim is not None
+        return self._observer.build(self._sim, self._know, self.possible_agents)
 
     def _infos(self) -> dict[str, dict[str, Any]]:
-        sim = self._sim
-        assert sim is not None
+        sim, comm = self._sim, self._comm
+        assert sim is not None and comm is not None
         return {
             name: {
                 "pose": sim.poses[a],
@@ -456,8 +351,8 @@ class MAVSNParallelEnv(ParallelEnv):
                 "done": sim.done[a],
                 "found_by": dict(sim.found_by),
                 "success": sim.success,
-                "bytes_sent": self._know[a].bytes_sent,
-                "bytes_received": self._know[a].bytes_received,
+                "bytes_sent": comm.bytes_sent(a),
+                "bytes_received": comm.bytes_received(a),
                 "task_index": self.task_index,
                 "scene": None if self.task is None else self.task.scene,
             }

@@ -130,3 +130,13 @@ class DistanceFields:
         footprints = np.array([f for name in self._remaining for f in self._footprints[name]], dtype=np.float64)
         x0, z0, x1, z1 = footprints[int(np.argmin(_gap_squared(footprints.T, px, pz)))]
         return float((x0 + x1) / 2), float((z0 + z1) / 2)
+
+
+def subgoal_reward(
+    fields: DistanceFields, previous: tuple[int, int], current: tuple[int, int], alpha: float, beta: float
+) -> float:
+    """The paper's ``R_u = alpha * (dis_to(sg_{u-1}) - dis_to(sg_u)) + beta * (dis_ko(sg_{u-1}) - dis_ko(sg_u))``
+    for sub-goal grid points ``previous`` (``sg_{u-1}``) and ``current`` (``sg_u``)."""
+    old_to, old_ko = fields.distances(*previous)
+    new_to, new_ko = fields.distances(*current)
+    return alpha * (old_to - new_to) + beta * (old_ko - new_ko)

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.mapping.semantic_map import (
     CELL_SIZE,
     EXPLORED,
@@ -91,7 +92,7 @@ def tour_poses(
     :param yaws: yaws to look at from each point.
     :param horizons: camera horizons to look at from each point and yaw.
     """
-    if isinstance(stride, bool) or not isinstance(stride, int | np.integer) or stride < 1:
+    if not is_integer(stride) or stride < 1:
         raise ValueError(f"stride is {stride!r}; expected a positive integer")
     free = reachable_mask(scene)
     points = [

@@ -61,6 +61,7 @@ import networkx as nx
 import numpy as np
 
 from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.mapping.vg_aliases import DEFAULT_VG_ALIASES, DEFAULT_VG_PREDICATES, THOR_V1_DROPPED, THOR_V1_NAMES
 from sb3_mavsn.scenes.families import family_spec, load_scene
 from sb3_mavsn.world.labels import CATEGORY_IDS
@@ -123,11 +124,11 @@ class _Counts:
 
 
 def _check_thresholds(min_count: int, min_weight: float, top_k: int | None) -> None:
-    if isinstance(min_count, bool) or not isinstance(min_count, int) or min_count < 1:
+    if not is_int(min_count) or min_count < 1:
         raise ValueError(f"min_count is {min_count!r}; expected an integer >= 1")
     if not 0.0 <= float(min_weight) <= 1.0:
         raise ValueError(f"min_weight is {min_weight!r}; expected a number in [0, 1]")
-    if top_k is not None and (isinstance(top_k, bool) or not isinstance(top_k, int) or top_k < 1):
+    if top_k is not None and (not is_int(top_k) or top_k < 1):
         raise ValueError(f"top_k is {top_k!r}; expected None or an integer >= 1")
 
 
@@ -493,10 +494,10 @@ def _check_graph(graph: Any, where: str) -> nx.Graph:
         if a == b:
             raise ValueError(f"{edge} is a self-loop")
         weight = data.get("weight")
-        if isinstance(weight, bool) or not isinstance(weight, int | float) or not 0.0 < weight <= 1.0:
+        if not is_number(weight) or not 0.0 < weight <= 1.0:
             raise ValueError(f"{edge} has weight {weight!r}; expected a number in (0, 1]")
         count = data.get("count")
-        if isinstance(count, bool) or not isinstance(count, int) or count < 0:
+        if not is_int(count) or count < 0:
             raise ValueError(f"{edge} has count {count!r}; expected a non-negative integer")
         relations = data.get("relations")
         if not isinstance(relations, dict) or not all(
@@ -642,7 +643,7 @@ def related_categories(
     for target in targets:
         if target not in CATEGORY_IDS:
             raise ValueError(f"target {target!r} is not a catalog category")
-    if k is not None and (isinstance(k, bool) or not isinstance(k, int) or k < 1):
+    if k is not None and (not is_int(k) or k < 1):
         raise ValueError(f"k is {k!r}; expected None or an integer >= 1")
     related: set[str] = set()
     for target in targets & set(graph.nodes):

@@ -52,6 +52,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
 from sb3_mavsn.world.model import Rect, Scene
@@ -337,7 +338,7 @@ class SemanticMap:
     def __init__(self, frame: MapFrame, cap: int = MAP_CAP) -> None:
         if not isinstance(frame, MapFrame):
             raise ValueError(f"frame is {type(frame).__name__}; expected a MapFrame")
-        if isinstance(cap, bool) or not isinstance(cap, int | np.integer) or not 1 <= cap <= 254:
+        if not is_integer(cap) or not 1 <= cap <= 254:
             raise ValueError(f"cap is {cap!r}; expected an integer in 1..254")
         self.frame = frame
         self.cap = int(cap)

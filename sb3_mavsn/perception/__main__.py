@@ -20,10 +20,10 @@ import numpy as np
 import torch
 
 from sb3_mavsn.cli import run_cli
+from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, save_weights
 from sb3_mavsn.perception.scores import iou_per_class, mean_iou
-from sb3_mavsn.perception.segmenters import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.training import gather_graphs, test_confusion, train_regionnet
 from sb3_mavsn.scenes.families import FAMILIES
 from sb3_mavsn.world.labels import LABEL_NAMES, NUM_LABELS

@@ -37,6 +37,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 from torch.nn import functional
 
 import sb3_mavsn
+from sb3_mavsn.checks import is_int
 from sb3_mavsn.evaluate import PolicyController
 
 
@@ -81,7 +82,7 @@ def collect_demonstrations(
     :raises ValueError: for an unknown env or option, ``decisions < 1``, a noise outside 0..1,
         or an env without sub-goal actions and map observations.
     """
-    if isinstance(decisions, bool) or not isinstance(decisions, int) or decisions < 1:
+    if not is_int(decisions) or decisions < 1:
         raise ValueError(f"decisions is {decisions!r}; expected a positive integer")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise is {noise!r}; expected a fraction in 0..1")
@@ -199,7 +200,7 @@ def imitate(
         model that ``evaluate --model`` and ``shipping`` take; ``--resume`` does not continue imitation).
     :raises ValueError: for ``rounds`` or ``epochs`` below 1 and what :func:`collect_demonstrations` rejects.
     """
-    if isinstance(rounds, bool) or not isinstance(rounds, int) or rounds < 1:
+    if not is_int(rounds) or rounds < 1:
         raise ValueError(f"rounds is {rounds!r}; expected a positive integer")
     if epochs < 1:  # checked before the first round's collection, not after it (clone checks it too)
         raise ValueError(f"epochs is {epochs!r}; expected at least 1")

@@ -15,8 +15,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from functools import lru_cache
 
-import numpy as np
-
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.scenes.generate import generate_apartment, generate_room
 from sb3_mavsn.world.catalog import ROOM_TYPES
 from sb3_mavsn.world.model import Scene
@@ -82,7 +81,7 @@ def scene_split(family: str, index: int) -> str:
 
 
 def _check_index(spec: FamilySpec, index: int) -> None:
-    if isinstance(index, bool) or not isinstance(index, int | np.integer) or not 0 <= index < spec.num_scenes:
+    if not is_integer(index) or not 0 <= index < spec.num_scenes:
         raise ValueError(f"scene index {index!r} is out of range for {spec.name!r}: expected 0..{spec.num_scenes - 1}")
 
 

@@ -29,6 +29,7 @@ from enum import IntEnum
 
 import numpy as np
 
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.sim.navgrid import HORIZONS, YAW_STEP, YAWS, grid_shape, grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import MAX_AGENTS, Renderer, View
 from sb3_mavsn.world.model import Scene
@@ -121,7 +122,7 @@ class Simulator:
         for a, p in enumerate(chosen):
             for name in ("gx", "gz", "yaw", "horizon"):
                 value = getattr(p, name)
-                if isinstance(value, bool) or not isinstance(value, int | np.integer):
+                if not is_integer(value):
                     raise ValueError(f"agent {a}: {name} {value!r} is not an integer")
             if p.yaw not in YAWS:
                 raise ValueError(f"agent {a}: yaw {p.yaw!r} is not one of {YAWS}")
@@ -236,7 +237,7 @@ class Simulator:
             raise ValueError(f"got {len(actions)} actions for {self.num_agents} agents")
         acts = []
         for a, act in enumerate(actions):
-            if isinstance(act, bool) or not isinstance(act, int | np.integer) or not 0 <= act < NUM_ACTIONS:
+            if not is_integer(act) or not 0 <= act < NUM_ACTIONS:
                 raise ValueError(
                     f"agent {a}: action {act!r} is not an integer in 0..{NUM_ACTIONS - 1} ({[x.name for x in Action]})"
                 )

@@ -14,6 +14,7 @@ import json
 from dataclasses import asdict, dataclass, field
 from typing import Any
 
+from sb3_mavsn.checks import is_number
 from sb3_mavsn.world.catalog import ROOM_TYPES, TEXTURES
 
 SCENE_FORMAT_VERSION = 1
@@ -153,7 +154,7 @@ def _ordered_rect(value: Any, where: str) -> Rect:
 
 
 def _positive(value: Any, where: str) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float) or not value > 0:
+    if not is_number(value) or not value > 0:
         raise ValueError(f"malformed scene JSON: {where} is {value!r}, expected a positive number")
     return float(value)
 

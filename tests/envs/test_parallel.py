@@ -15,7 +15,8 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import sb3_mavsn
 from sb3_mavsn.comm.area import receivers
-from sb3_mavsn.envs.parallel import FOUND_EVENT_BYTES, MAVSNParallelEnv
+from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES
+from sb3_mavsn.envs.parallel import MAVSNParallelEnv
 from sb3_mavsn.scenes import Scene, load_scene, load_task_set
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_to_world, reachable_mask
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE, NUM_ACTIONS, Action, Pose, Simulator

@@ -8,15 +8,11 @@ import torch
 
 from sb3_mavsn.perception.__main__ import main
 from sb3_mavsn.perception.frames import Frames, sample_frames
+from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
 from sb3_mavsn.perception.network import WEIGHTS_FORMAT, region_graph
 from sb3_mavsn.perception.scores import confusion, mean_iou
-from sb3_mavsn.perception.segmenters import (
-    DEFAULT_WEIGHTS,
-    LearnedSegmenter,
-    OracleSegmenter,
-    make_segmenter,
-)
+from sb3_mavsn.perception.segmenters import OracleSegmenter, make_segmenter
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer, View

@@ -1,0 +1,79 @@
+"""The communication protocol of one episode: who receives whose map, coding, merging and found
+events, every byte counted by a :class:`~sb3_mavsn.comm.bandwidth.BandwidthMeter`.
+
+Per decision each agent encodes its *own* map (what it saw itself) and sends it to the agents
+inside its communication area (:func:`~sb3_mavsn.comm.area.receivers`); each receiver decodes it
+and merges it into its *fused* map. With no codec the message is the raw uint8 map; with the
+shipped autoencoder a :class:`~sb3_mavsn.comm.autoencoder.MapLink` per sender codes only what
+changed since its last message, so message sizes vary. A sender nobody hears sends nothing (its
+link state stays as it was). Found events (:data:`~sb3_mavsn.comm.bandwidth.FOUND_EVENT_BYTES`
+each) go to every other agent in every sharing mode, so every agent knows when the task is done.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from sb3_mavsn.comm.area import receivers
+from sb3_mavsn.comm.bandwidth import BandwidthMeter, raw_map_bytes
+from sb3_mavsn.mapping.semantic_map import SemanticMap
+
+if TYPE_CHECKING:  # the autoencoder needs torch; the raw channel does not
+    from sb3_mavsn.comm.autoencoder import MapCodec
+
+
+class CommProtocol:
+    """Map sharing and found events among ``num_agents`` agents for one episode.
+
+    :param num_agents: agents in the episode.
+    :param map_shape: ``(L, W)`` cells of every agent's map.
+    :param codec: the message codec, or ``None`` for the raw map.
+    """
+
+    def __init__(self, num_agents: int, map_shape: tuple[int, int], codec: MapCodec | None = None) -> None:
+        raw = raw_map_bytes(map_shape)
+        self.meter = BandwidthMeter(num_agents, raw if codec is None else codec.message_bytes(map_shape), raw)
+        self._links = None
+        if codec is not None:
+            from sb3_mavsn.comm.autoencoder import MapLink
+
+            self._links = [MapLink(codec) for _ in range(num_agents)]
+
+    def map_round(
+        self, positions: np.ndarray, yaws: np.ndarray, own: Sequence[SemanticMap], fused: Sequence[SemanticMap]
+    ) -> None:
+        """Every agent sends ``own[a]`` to the agents in its area, who merge it into ``fused``.
+
+        :param positions: ``(N, 2)`` agent positions (metres).
+        :param yaws: ``(N,)`` agent yaws (degrees).
+        """
+        for sender, semantic_map in enumerate(own):
+            heard_by = receivers(positions, yaws, sender)
+            if not heard_by:
+                self.meter.map_round(sender, [])
+                continue
+            data = semantic_map.data
+            if self._links is None:
+                decoded, size = data, data.nbytes
+            else:
+                message = self._links[sender].send(data)
+                decoded, size = self._links[sender].receive(message, data.shape), message.nbytes
+            self.meter.map_round(sender, heard_by, size=size)
+            for r in heard_by:
+                fused[r].merge(decoded)
+
+    def found_events(self, finder: int, count: int) -> None:
+        """``finder`` tells every other agent of ``count`` categories it found."""
+        for _ in range(count):
+            self.meter.found_event(finder)
+
+    def bytes_sent(self, agent: int) -> int:
+        """Bytes ``agent`` sent this episode (maps and found events)."""
+        return int(self.meter.sent_bytes[agent])
+
+    def bytes_received(self, agent: int) -> int:
+        """Bytes ``agent`` received this episode."""
+        return int(self.meter.received_bytes[agent])

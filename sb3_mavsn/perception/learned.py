@@ -1,0 +1,118 @@
+"""The learned segmenter: region proposals classified by a small torch graph network
+(:mod:`sb3_mavsn.perception.network`), the project's stand-in for the paper's Mask R-CNN. Kept
+apart from :mod:`sb3_mavsn.perception.segmenters` so that the oracle needs no torch."""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from functools import lru_cache
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from sb3_mavsn.perception.network import RegionNet, load_weights
+from sb3_mavsn.perception.scores import mean_iou
+from sb3_mavsn.perception.segmenters import Segmenter
+from sb3_mavsn.sim.render import View
+from sb3_mavsn.world.labels import NUM_LABELS
+
+DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "segmenter.pt"
+"""The trained weights shipped with the package."""
+
+
+class LearnedSegmenter(Segmenter):
+    """The trained network (runs in torch's current thread count).
+
+    :param net: a trained :class:`RegionNet`, used in eval mode.
+    :param meta: the training metadata stored beside its weights.
+    """
+
+    def __init__(self, net: RegionNet, meta: dict[str, object] | None = None) -> None:
+        if net.config.num_labels != NUM_LABELS:
+            raise ValueError(f"segmenter predicts {net.config.num_labels} labels; this package has {NUM_LABELS}")
+        self.net = net.eval()
+        self.meta = dict(meta or {})
+
+    @classmethod
+    def from_file(cls, path: str | Path | None = None) -> LearnedSegmenter:
+        """Load weights from ``path`` (default: the shipped :data:`DEFAULT_WEIGHTS`, loaded once per process).
+
+        :raises ValueError: if the file is missing, corrupted or of another format.
+        """
+        if path is None:
+            return _default_segmenter()
+        return cls(*load_weights(path))
+
+    def segment(self, view: View) -> np.ndarray:
+        """Labels ``(H, W)`` int16 of one view.
+
+        :raises ValueError: if the view carries no colour image or has unsupported shapes.
+        """
+        if view.rgb is None:
+            raise ValueError("view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
+        return self.segment_arrays(view.rgb[None], view.depth[None])[0]
+
+    def segment_views(self, views: Sequence[View]) -> np.ndarray:
+        """Labels ``(N, H, W)`` int16 of same-sized views, in one network pass."""
+        if any(v.rgb is None for v in views):
+            raise ValueError("a view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
+        return self.segment_arrays(np.stack([v.rgb for v in views]), np.stack([v.depth for v in views]))
+
+    def segment_arrays(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
+        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8 and ``depth`` ``(N, H, W)`` metres.
+
+        The network was trained on 128x128 frames.
+
+        :raises ValueError: naming ``rgb`` or ``depth`` when its shape or dtype is wrong.
+        """
+        rgb, depth = np.asarray(rgb), np.asarray(depth)
+        if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8 or 0 in rgb.shape:
+            raise ValueError(f"rgb has shape {rgb.shape} and dtype {rgb.dtype}; expected (N, H, W, 3) uint8, N >= 1")
+        if depth.shape != rgb.shape[:3] or not np.issubdtype(depth.dtype, np.floating):
+            raise ValueError(f"depth has shape {depth.shape} and dtype {depth.dtype}; expected {rgb.shape[:3]} float")
+        return self.net.predict(rgb, depth)
+
+
+@lru_cache(maxsize=1)
+def _default_segmenter() -> LearnedSegmenter:
+    return LearnedSegmenter(*load_weights(DEFAULT_WEIGHTS))
+
+
+def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
+    """Median wall time in milliseconds of :meth:`LearnedSegmenter.segment` on one 128x128 view, over
+    ``repeats`` passes through 10 test views of each family, with torch limited to one thread
+    (restored afterwards)."""
+    from sb3_mavsn.perception.frames import sample_frames
+
+    seg = LearnedSegmenter.from_file(weights)
+    views = []
+    for family in ("rooms", "apartments"):
+        f = sample_frames(family, "test", 10, seed=3)
+        blank = np.zeros(f.semantic.shape[1:], dtype=np.int32)
+        views += [View(c, d, s, blank) for c, d, s in zip(f.rgb, f.depth, f.semantic, strict=True)]
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        for v in views:
+            seg.segment(v)
+        times = []
+        for _ in range(repeats):
+            for v in views:
+                start = time.perf_counter()
+                seg.segment(v)
+                times.append(time.perf_counter() - start)
+    finally:
+        torch.set_num_threads(threads)
+    return 1000.0 * float(np.median(times))
+
+
+def learned_miou(family: str, frames: int = 150, seed: int = 1, weights: str | Path | None = None) -> float:
+    """mIoU of the learned segmenter on ``frames`` frames of ``family``'s TEST scenes.
+
+    :raises ValueError: for an unknown family or bad weights.
+    """
+    from sb3_mavsn.perception.training import test_confusion
+
+    return mean_iou(test_confusion(LearnedSegmenter.from_file(weights).segment_arrays, family, frames, seed=seed))

@@ -1,0 +1,116 @@
+"""The low level of the hierarchical decision: what one agent does inside a sub-goal, and the
+macro step that runs every agent's low level in lock-step.
+
+Rules, in order, for an agent that is not Done:
+
+1. **Done** once the agent knows every target is found (found events reach every agent).
+2. **Found** when its own perception shows an unfound target covering at least ``min_pixels``
+   pixels whose nearest pixel lies closer than :data:`~sb3_mavsn.sim.simulator.FOUND_DISTANCE`
+   horizontally (:func:`visible_near_targets`); the simulator then judges it on ground truth.
+3. Otherwise the BFS step towards the sub-goal on the agent's own map
+   (:func:`~sb3_mavsn.planning.bfs.next_action`). At the sub-goal the first step of a macro step
+   turns right (a decision always acts); a later one reports the sub-goal reached (``None``).
+
+A macro step (:func:`macro_step`) runs up to ``d`` primitive steps and ends early when any agent
+reaches its sub-goal, a target is found, or the episode's step budget runs out.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from functools import lru_cache
+
+import numpy as np
+
+from sb3_mavsn.planning.bfs import next_action
+from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Action
+from sb3_mavsn.world.camera import direction_table
+from sb3_mavsn.world.labels import category_label
+from sb3_mavsn.world.model import Rect
+from sb3_mavsn.world.pose import Pose
+
+
+@lru_cache(maxsize=64)
+def _horizontal_scale(width: int, height: int, yaw: float, horizon: float) -> np.ndarray:
+    """Horizontal distance per metre of z-depth of every pixel's ray."""
+    dirs, _, _ = direction_table(width, height, yaw, horizon)
+    scale = np.hypot(dirs[:, 0], dirs[:, 2]).reshape(height, width)
+    scale.setflags(write=False)
+    return scale
+
+
+def visible_near_targets(
+    semantic: np.ndarray,
+    depth: np.ndarray,
+    pose: Pose,
+    targets: tuple[str, ...],
+    min_pixels: int,
+) -> tuple[str, ...]:
+    """Targets the agent's *own perception* shows in view closer than the Found distance.
+
+    A target counts when its label covers at least ``min_pixels`` pixels and the nearest of
+    them lies less than :data:`FOUND_DISTANCE` away horizontally (from depth and ray
+    direction). The simulator then judges the Found on ground truth.
+    """
+    H, W = semantic.shape
+    horizontal = _horizontal_scale(W, H, float(pose.yaw), float(pose.horizon)) * depth
+    hits = []
+    for target in targets:
+        mask = semantic == category_label(target)
+        if np.count_nonzero(mask) >= min_pixels and float(horizontal[mask].min()) < FOUND_DISTANCE:
+            hits.append(target)
+    return tuple(hits)
+
+
+def low_level_action(
+    pose: Pose,
+    semantic: np.ndarray,
+    depth: np.ndarray,
+    remaining: tuple[str, ...],
+    occupied: np.ndarray,
+    goal: tuple[int, int],
+    bounds: Rect,
+    blocked: Iterable[tuple[int, int]],
+    min_pixels: int,
+    horizon: int | None,
+    first: bool,
+) -> int | None:
+    """One agent's primitive action under the rules of the module docstring (``None``: sub-goal reached).
+
+    :param remaining: the targets the agent does not know to be found.
+    :param occupied: the agent's own occupied layer, in the map frame of ``bounds``.
+    :param goal: the sub-goal's navigation-grid point.
+    :param blocked: grid points where a MoveAhead of this sub-goal failed.
+    :param horizon: the camera horizon BFS steps restore before moving (``None``: leave it).
+    :param first: whether this is the macro step's first primitive step.
+    """
+    if not remaining:
+        return int(Action.DONE)
+    if visible_near_targets(semantic, depth, pose, remaining, min_pixels):
+        return int(Action.FOUND)
+    action = next_action(pose, goal, occupied, bounds, blocked, horizon=horizon)
+    if action is None:
+        return int(Action.ROTATE_RIGHT) if first else None
+    return int(action)
+
+
+def macro_step(
+    d: int,
+    can_continue: Callable[[], bool],
+    plan: Callable[[bool], list[int | None]],
+    apply: Callable[[list[int]], bool],
+) -> None:
+    """Run up to ``d`` lock-step primitive steps of every agent's low level.
+
+    :param can_continue: whether another primitive step may run (step budget left, someone not Done).
+    :param plan: every agent's action given whether this is the first step (``None``: sub-goal reached).
+    :param apply: performs one primitive step of all agents; returns whether a target was found.
+    """
+    for k in range(d):
+        if not can_continue():
+            return
+        planned = plan(k == 0)
+        if any(p is None for p in planned):
+            return
+        if apply([int(p) for p in planned]):  # type: ignore[arg-type]
+            return
