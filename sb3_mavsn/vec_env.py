@@ -1,7 +1,7 @@
 """Parameter sharing through SuperSuit: a PettingZoo env as one SB3 ``VecEnv`` (one slot per agent).
 
 SuperSuit's SB3 path (``pettingzoo_env_to_vec_env_v1`` then ``concat_vec_envs_v1``) has
-gaps that DESIGN.md lists, all mended here in one place:
+gaps (docs/architecture.md, "Ecosystem facts"), all mended here in one place:
 
 - ``seed()`` is missing (``PPO(seed=...)`` crashes): :class:`SeededSB3VecEnv` stores the
   seed and passes it to the next ``reset()``;

@@ -26,7 +26,7 @@ as an Apple still reaches 2-3 and stays salient next to furniture). Frames are m
 the map by element-wise **max**, and so are the maps received from other agents: max is
 commutative, associative and idempotent, so receiving the same map twice changes nothing,
 which a saturating sum would not give. Maps are uint8 ``(K + 2, L, W)`` with values
-``0 .. cap``, channel-first, so SB3 does not take them for images (see DESIGN.md).
+``0 .. cap``, channel-first, so SB3 does not take them for images (see docs/architecture.md).
 
 **Frame** (:class:`MapFrame`): cell ``(i, j)`` covers ``x0 + i * CELL_SIZE .. x0 + (i + 1) *
 CELL_SIZE`` and likewise ``z`` from ``z0``, where ``(x0, z0)`` is the scene's outer corner. By

@@ -17,13 +17,12 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
+from sb3_mavsn.mapping.semantic_map import CELL_SIZE
 from sb3_mavsn.sim.navgrid import AGENT_RADIUS, GRID_SIZE, YAW_STEP, grid_shape
 from sb3_mavsn.sim.simulator import Action
 from sb3_mavsn.world.pose import Pose
 
-MAP_CELL = 0.05
-"""Side of a map cell in metres (the semantic map's resolution)."""
-_CELLS_PER_POINT = round(GRID_SIZE / MAP_CELL)
+_CELLS_PER_POINT = round(GRID_SIZE / CELL_SIZE)
 _STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
 _YAW_OF_STEP = {step: yaw for yaw, step in YAW_STEP.items()}
 
@@ -35,12 +34,12 @@ def _inflation_offsets(radius: float) -> tuple[tuple[int, int], ...]:
     A grid point sits on the corner shared by four cells, half a cell from each of their
     centres, so a cell ``d`` cells away along an axis is ``max(0, |d| - 0.5)`` cells from it.
     """
-    reach = int(np.ceil(radius / MAP_CELL)) + 1
+    reach = int(np.ceil(radius / CELL_SIZE)) + 1
     out = []
     for di in range(-reach, reach + 1):
         for dj in range(-reach, reach + 1):
-            gap_x = max(0.0, abs(di) - 0.5) * MAP_CELL
-            gap_z = max(0.0, abs(dj) - 0.5) * MAP_CELL
+            gap_x = max(0.0, abs(di) - 0.5) * CELL_SIZE
+            gap_z = max(0.0, abs(dj) - 0.5) * CELL_SIZE
             if gap_x * gap_x + gap_z * gap_z < radius * radius:
                 out.append((di, dj))
     return tuple(out)

@@ -20,7 +20,8 @@ from torch import nn
 from sb3_mavsn.mapping.semantic_map import MAP_CAP
 
 
-def _linear(inputs: int, outputs: int) -> nn.Sequential:
+def linear_relu(inputs: int, outputs: int) -> nn.Sequential:
+    """A fully connected layer and its ReLU: every embedding of the pose, last action and targets."""
     return nn.Sequential(nn.Linear(inputs, outputs), nn.ReLU())
 
 
@@ -55,9 +56,9 @@ class MapFeaturesExtractor(BaseFeaturesExtractor):
             nn.Linear(conv_channels[1] * rows * cols, map_features),
             nn.ReLU(),
         )
-        self.pose = _linear(spaces["pose"].shape[0], embed)
-        self.action = _linear(spaces["last_action"].shape[0], embed)
-        self.targets = _linear(spaces["targets"].shape[0], embed)
+        self.pose = linear_relu(spaces["pose"].shape[0], embed)
+        self.action = linear_relu(spaces["last_action"].shape[0], embed)
+        self.targets = linear_relu(spaces["targets"].shape[0], embed)
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         maps = observations["map"].float() / MAP_CAP
@@ -93,9 +94,9 @@ class RGBFeaturesExtractor(BaseFeaturesExtractor):
         )
         with torch.no_grad():
             flat = self.cnn(torch.zeros(1, *spaces["rgb"].shape)).shape[1]
-        self.project = _linear(flat, image_features)
-        self.action = _linear(spaces["last_action"].shape[0], embed)
-        self.targets = _linear(spaces["targets"].shape[0], embed)
+        self.project = linear_relu(flat, image_features)
+        self.action = linear_relu(spaces["last_action"].shape[0], embed)
+        self.targets = linear_relu(spaces["targets"].shape[0], embed)
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         image = observations["rgb"].float() / 255.0

@@ -40,16 +40,14 @@ from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 from stable_baselines3.common.type_aliases import Schedule
 from torch import nn
 
+from sb3_mavsn.envs.spaces import CLASS_CHANNELS
 from sb3_mavsn.mapping.semantic_map import MAP_CAP
+from sb3_mavsn.policies.extractors import linear_relu
 
 EXTRA_PLANES = 5
 """Planes added to the map: the remaining targets (the class channels of the categories still in
 ``targets``, max over them), the agent's cell (one-hot), every cell's distance from it (in map
 sides) and the row and column coordinates of the cell centres in -1..1."""
-
-
-def _embedding(inputs: int, outputs: int) -> nn.Sequential:
-    return nn.Sequential(nn.Linear(inputs, outputs), nn.ReLU())
 
 
 class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
@@ -79,9 +77,9 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
             layers += [nn.Conv2d(inputs, channels, 3, padding=dilation, dilation=dilation), nn.ReLU()]
             inputs = channels
         self.cnn = nn.Sequential(*layers)
-        self.pose = _embedding(spaces["pose"].shape[0], embed)
-        self.action = _embedding(spaces["last_action"].shape[0], embed)
-        self.targets = _embedding(spaces["targets"].shape[0], embed)
+        self.pose = linear_relu(spaces["pose"].shape[0], embed)
+        self.action = linear_relu(spaces["last_action"].shape[0], embed)
+        self.targets = linear_relu(spaces["targets"].shape[0], embed)
         coords = (torch.arange(rows) + 0.5) * (2.0 / rows) - 1.0  # cell centres, as the pose scales x and z
         self.register_buffer("coords", torch.stack(torch.meshgrid(coords, coords, indexing="ij")), persistent=False)
 
@@ -99,7 +97,7 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         maps = observations["map"].float() / MAP_CAP
         targets = observations["targets"]
-        remaining = (maps[:, : targets.shape[1]] * targets[:, :, None, None]).amax(dim=1, keepdim=True)
+        remaining = (maps[:, CLASS_CHANNELS] * targets[:, :, None, None]).amax(dim=1, keepdim=True)
         planes = [maps, remaining, self.position_planes(observations["pose"])]
         cells = self.cnn(torch.cat(planes, dim=1))
         pooled = torch.cat([cells.mean(dim=(2, 3)), cells.amax(dim=(2, 3))], dim=1)

@@ -1,5 +1,5 @@
 """Registry-driven checks: every id of the suite through gymnasium and SB3 ``check_env``, plugin
-loading without an import, rendering, pickling and seeding (DESIGN.md section 5, habit 4)."""
+loading without an import, rendering, pickling and seeding (the registry-driven checks of the anchors: every id through every checker)."""
 
 from __future__ import annotations
 
@@ -25,7 +25,7 @@ from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 IDS = sorted(suite_specs())
 # SB3's checker warns that the channel-first uint8 map "is an image" with bounds other than
-# [0, 255]; DESIGN.md section 3 chose exactly that (high=4) so SB3 leaves the map alone.
+# [0, 255]; docs/architecture.md explains the choice (high=4) so SB3 leaves the map alone.
 EXPECTED_SB3_WARNINGS = re.compile(r"image|channels-last|minimal resolution", re.IGNORECASE)
 
 

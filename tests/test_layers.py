@@ -1,0 +1,122 @@
+"""The layer contract of docs/architecture.md, checked on the import graph of the source tree.
+
+Every ``import`` statement of every module counts, including those inside functions (a lazy
+import is still a dependency). A module may import modules of its own layer and of the layers
+below it, never above; nothing below the SB3 layer imports ``stable_baselines3``; and
+``import sb3_mavsn`` loads neither torch nor SB3.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+PACKAGE = Path(__file__).resolve().parents[1] / "sb3_mavsn"
+
+LAYERS: tuple[frozenset[str], ...] = tuple(
+    frozenset(layer)
+    for layer in (
+        {"checks", "atomic", "cli", "weights_io"},  # base utilities, free of domain knowledge
+        {"world"},
+        {"sim"},
+        {"scenes"},
+        {"perception", "mapping"},
+        {"comm"},
+        {"planning"},
+        {"envs", "metrics", "testing"},
+        {"controllers"},
+        {"vec_env", "policies"},  # the SB3 plugin layer
+        {"training", "train", "evaluate"},
+        {"bench", "benchmarks"},
+    )
+)
+SB3_LAYER = next(i for i, layer in enumerate(LAYERS) if "policies" in layer)
+
+
+def _unit(module: str) -> str:
+    """The layer unit of a dotted module name inside the package (its first component)."""
+    return module.split(".")[1]
+
+
+def _layer_of(unit: str) -> int:
+    for index, layer in enumerate(LAYERS):
+        if unit in layer:
+            return index
+    raise AssertionError(f"sb3_mavsn.{unit} is in no layer of tests/test_layers.py; add it to LAYERS")
+
+
+def _modules() -> list[tuple[str, Path]]:
+    out = []
+    for path in sorted(PACKAGE.rglob("*.py")):
+        relative = path.relative_to(PACKAGE.parent).with_suffix("")
+        parts = list(relative.parts)
+        if parts[-1] == "__init__":
+            parts = parts[:-1]
+        if len(parts) > 1:  # the package's own __init__ is the public facade above every layer
+            out.append((".".join(parts), path))
+    return out
+
+
+def _imports(path: Path) -> set[str]:
+    names: set[str] = set()
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            names.update(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
+    return names
+
+
+MODULES = _modules()
+
+
+@pytest.mark.parametrize(("module", "path"), MODULES, ids=[m for m, _ in MODULES])
+def test_a_module_imports_only_its_own_layer_and_those_below(module: str, path: Path) -> None:
+    own = _layer_of(_unit(module))
+    above = sorted(
+        name
+        for name in _imports(path)
+        if name.startswith("sb3_mavsn.") and name != "sb3_mavsn.suite" and _known_unit(name) and _layer_of(_unit(name)) > own
+    )
+    assert not above, f"{module} (layer {own}) imports {above} from layers above it"
+
+
+def _known_unit(name: str) -> bool:
+    """Whether ``name`` is a module path of the package (``from sb3_mavsn.x import Y`` also yields ``x.Y``)."""
+    return (PACKAGE / _unit(name)).is_dir() or (PACKAGE / f"{_unit(name)}.py").is_file()
+
+
+@pytest.mark.parametrize(("module", "path"), MODULES, ids=[m for m, _ in MODULES])
+def test_nothing_below_the_sb3_layer_imports_stable_baselines3(module: str, path: Path) -> None:
+    if _layer_of(_unit(module)) >= SB3_LAYER:
+        return
+    sb3 = sorted(name for name in _imports(path) if name.split(".")[0] in {"stable_baselines3", "sb3_contrib"})
+    assert not sb3, f"{module} sits below the SB3 layer but imports {sb3}"
+
+
+def test_every_package_unit_has_a_layer() -> None:
+    units = {_unit(module) for module, _ in MODULES}
+    for unit in units:
+        _layer_of(unit)
+
+
+def test_the_layer_test_sees_an_upward_import(tmp_path: Path) -> None:
+    """The checker itself: an import of a higher layer is found, inside a function too."""
+    source = tmp_path / "probe.py"
+    source.write_text("def f():\n    from sb3_mavsn.policies.spatial import SpatialMAVSNPolicy\n")
+    found = {n for n in _imports(source) if n.startswith("sb3_mavsn.")}
+    assert any(_layer_of(_unit(n)) > _layer_of("sim") for n in found)
+
+
+def test_importing_the_package_loads_neither_torch_nor_sb3() -> None:
+    code = "import json, sys; import sb3_mavsn; print(json.dumps(sorted(sys.modules)))"
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True, timeout=120)
+    loaded = set(json.loads(out.stdout))
+    assert not loaded & {"torch", "stable_baselines3"}, sorted(loaded & {"torch", "stable_baselines3"})
+    assert "sb3_mavsn.envs.registration" in loaded  # the probe did import the package
