@@ -82,13 +82,13 @@ def test_a_module_imports_only_its_own_layer_and_those_below(module: str, path: 
     above = sorted(
         name
         for name in _imports(path)
-        if name.startswith("sb3_mavsn.") and name != "sb3_mavsn.suite" and _known_unit(name) and _layer_of(_unit(name)) > own
+        if name.startswith("sb3_mavsn.") and _known_unit(name) and _layer_of(_unit(name)) > own
     )
     assert not above, f"{module} (layer {own}) imports {above} from layers above it"
 
 
 def _known_unit(name: str) -> bool:
-    """Whether ``name`` is a module path of the package (``from sb3_mavsn.x import Y`` also yields ``x.Y``)."""
+    """Whether ``name`` lies in a unit of the source tree (not the suite data, ``sb3_mavsn.suite``)."""
     return (PACKAGE / _unit(name)).is_dir() or (PACKAGE / f"{_unit(name)}.py").is_file()
 
 

@@ -1,5 +1,5 @@
 """Registry-driven checks: every id of the suite through gymnasium and SB3 ``check_env``, plugin
-loading without an import, rendering, pickling and seeding (the registry-driven checks of the anchors: every id through every checker)."""
+loading without an import, rendering, pickling and seeding."""
 
 from __future__ import annotations
 
