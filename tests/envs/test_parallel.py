@@ -15,17 +15,17 @@ from pettingzoo.test import parallel_api_test, parallel_seed_test
 
 import sb3_mavsn
 from sb3_mavsn.comm.area import receivers
-from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES
+from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, BandwidthMeter
 from sb3_mavsn.envs.parallel import MAVSNParallelEnv
+from sb3_mavsn.envs.spaces import EXPLORED_CHANNEL, TARGET_CHANNEL
 from sb3_mavsn.scenes import Scene, load_scene, load_task_set
 from sb3_mavsn.sim.navgrid import GRID_SIZE, YAW_STEP, grid_to_world, reachable_mask
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE, NUM_ACTIONS, Action, Pose, Simulator
-from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 ENV_ID = "MAVSN-v0"
 A = Action
-SEMANTIC = NUM_CATEGORIES + 2  # K classes, occupied, explored; the last 2 map channels are key objects
-EXPLORED = NUM_CATEGORIES + 1
+SEMANTIC = TARGET_CHANNEL  # K classes, occupied, explored; the last 2 map channels are key objects
+EXPLORED = EXPLORED_CHANNEL
 AUTOENCODER = importlib.resources.files("sb3_mavsn").joinpath("comm", "weights", "autoencoder.pt")
 
 
@@ -210,6 +210,35 @@ def test_comm_counts_map_bytes_only_to_agents_inside_the_senders_area() -> None:
         if seen_some and seen_none:
             break
     assert seen_some and seen_none, "expected tasks both with and without an agent in another's area"
+
+
+def test_the_env_byte_counts_equal_a_bandwidth_meter_fed_with_every_round_and_found_event() -> None:
+    """An independent meter, fed from the poses and the found categories in the infos alone."""
+    env = make(3, sharing="comm")
+    message = SEMANTIC * (round(8.0 / 0.05) ** 2)
+    _, infos = env.reset(options={"task_index": 3})
+    meter = BandwidthMeter(3, message, message)
+    found: set[str] = set()
+
+    def feed(infos: dict) -> None:
+        """A decision's found events (during its primitive steps), then the round that ends it."""
+        by = infos["agent_0"]["found_by"]
+        for target in sorted(set(by) - found):
+            meter.found_event(by[target])
+            found.add(target)
+        for a, heard_by in enumerate(_comm_rounds(env, infos)):
+            meter.map_round(a, heard_by)
+
+    feed(infos)
+    for _ in range(40):
+        _, _, terms, truncs, infos = env.step({agent: env.teacher_subgoal(agent) for agent in env.agents})
+        feed(infos)
+        for a, agent in enumerate(env.possible_agents):
+            assert infos[agent]["bytes_sent"] == meter.sent_bytes[a]
+            assert infos[agent]["bytes_received"] == meter.received_bytes[a]
+        if all(terms.values()) or all(truncs.values()):
+            break
+    assert found and meter.found_bytes > 0 and meter.total_bytes > meter.found_bytes
 
 
 def test_comm_merges_a_senders_map_into_its_receivers_only() -> None:
