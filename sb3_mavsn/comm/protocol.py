@@ -12,6 +12,7 @@ each) go to every other agent in every sharing mode, so every agent knows when t
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -55,10 +56,11 @@ class CommProtocol:
             if not heard_by:
                 self.meter.map_round(sender, [])
                 continue
-            data = semantic_map.data
-            if self._links is None:
-                decoded, size = data, data.nbytes
+            decoded: SemanticMap | np.ndarray
+            if self._links is None:  # the raw map: receivers merge the sender's map as it is
+                decoded, size = semantic_map, math.prod(semantic_map.shape)
             else:
+                data = semantic_map.data
                 message = self._links[sender].send(data)
                 decoded, size = self._links[sender].receive(message, data.shape), message.nbytes
             self.meter.map_round(sender, heard_by, size=size)

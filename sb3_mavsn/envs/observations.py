@@ -57,7 +57,7 @@ class ObservationBuilder:
             x, z = sim.position(a)
             cam_h = sim.scene.camera_height
             keys = know.keys.compute(fused, know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
-            pooled = np.concatenate([max_pool(fused.data, _POOL_BLOCK), max_pool(keys, _POOL_BLOCK)], axis=0)
+            pooled = np.concatenate([fused.pooled(_POOL_BLOCK), max_pool(keys, _POOL_BLOCK)], axis=0)
             pose_vec = self._poses.encode(x, z, pose.yaw, pose.horizon)
             out[name] = {"map": pooled, "pose": pose_vec, **common}
         return out

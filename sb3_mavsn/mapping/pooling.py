@@ -7,9 +7,9 @@ from numba import njit
 
 
 @njit(cache=True)
-def _max_pool(src: np.ndarray, block: int, out: np.ndarray) -> None:
-    channels, rows, cols = out.shape
-    for c in range(channels):
+def _max_pool(src: np.ndarray, block: int, channels: np.ndarray, out: np.ndarray) -> None:
+    _, rows, cols = out.shape
+    for c in channels:
         for i in range(rows):
             for j in range(cols):
                 best = 0
@@ -22,15 +22,21 @@ def _max_pool(src: np.ndarray, block: int, out: np.ndarray) -> None:
                 out[c, i, j] = best
 
 
-def max_pool(maps: np.ndarray, block: int) -> np.ndarray:
+def max_pool(maps: np.ndarray, block: int, channels: np.ndarray | None = None) -> np.ndarray:
     """Max over ``block x block`` cells of a uint8 ``(C, L, W)`` map; ``L`` and ``W`` must divide.
 
+    :param channels: the channels to pool (default all); the others are known to be zero and
+        come out zero without being read.
     :raises ValueError: for another dtype or rank, or sides that ``block`` does not divide.
     """
     if maps.dtype != np.uint8 or maps.ndim != 3:
         raise ValueError(f"maps is a {maps.dtype} array of shape {maps.shape}; expected uint8 (C, L, W)")
     if block < 1 or maps.shape[1] % block or maps.shape[2] % block:
         raise ValueError(f"block {block!r} does not divide the map sides {maps.shape[1:]}")
-    out = np.empty((maps.shape[0], maps.shape[1] // block, maps.shape[2] // block), dtype=np.uint8)
-    _max_pool(np.ascontiguousarray(maps), block, out)
+    shape = (maps.shape[0], maps.shape[1] // block, maps.shape[2] // block)
+    if channels is None:
+        out, channels = np.empty(shape, dtype=np.uint8), np.arange(maps.shape[0])
+    else:
+        out = np.zeros(shape, dtype=np.uint8)
+    _max_pool(np.ascontiguousarray(maps), block, np.asarray(channels, dtype=np.int64), out)
     return out

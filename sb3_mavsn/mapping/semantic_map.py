@@ -53,6 +53,7 @@ import numpy as np
 from numba import njit
 
 from sb3_mavsn.checks import is_integer
+from sb3_mavsn.mapping.pooling import max_pool
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
 from sb3_mavsn.world.model import Rect, Scene
@@ -250,11 +251,13 @@ def _update_kernel(
     bits: np.ndarray,
     touched: np.ndarray,
     data: np.ndarray,
+    present: np.ndarray,
 ) -> None:
     """Project one frame and max-merge its per-column voxel counts into ``data`` ``(K + 2, L, W)``.
 
     A (column, channel) pair's voxels of this frame collect as bits of one uint64 in a hash
-    table keyed by ``column * (K + 1) + channel``; its count is the number of set bits.
+    table keyed by ``column * (K + 1) + channel``; its count is the number of set bits. Every
+    channel the frame writes is flagged in ``present``.
     """
     H, W = semantic.shape
     K = data.shape[0] - 2
@@ -269,6 +272,7 @@ def _update_kernel(
             px, py, pz = _point(rot, cx, cy, cz, focal, i, j, H, W, t + SURFACE_PUSH)
             ci, cj = _column(px, pz, bounds)
             data[K + 1, ci, cj] = 1
+            present[K + 1] = True
             h = min(max(int(py / VOXEL_HEIGHT), 0), NUM_HEIGHT_VOXELS - 1)
             col = ci * Wm + cj
             if label >= NUM_STRUCTURE_LABELS:
@@ -288,6 +292,7 @@ def _update_kernel(
         ci, cj = col // Wm, col % Wm
         if data[ch, ci, cj] < count:
             data[ch, ci, cj] = count
+        present[ch] = True
         keys[slot] = -1
 
 
@@ -343,6 +348,8 @@ class SemanticMap:
         self.frame = frame
         self.cap = int(cap)
         self._data = np.zeros((NUM_CHANNELS, *frame.shape), dtype=np.uint8)
+        self._present = np.zeros(NUM_CHANNELS, dtype=np.bool_)
+        """Channels holding a non-zero cell: values only grow (max-merge), so a flag never clears."""
         self._bounds = np.array(frame.bounds, dtype=np.float64)
         self._keys = np.empty(0, dtype=np.int64)
         self._bits = np.empty(0, dtype=np.uint64)
@@ -357,6 +364,19 @@ class SemanticMap:
     def data(self) -> np.ndarray:
         """A fresh copy of the map, uint8 ``(K + 2, L, W)``."""
         return self._data.copy()
+
+    @property
+    def present(self) -> np.ndarray:
+        """Indices of the channels that hold a non-zero cell (a fresh array)."""
+        return np.flatnonzero(self._present)
+
+    def pooled(self, block: int) -> np.ndarray:
+        """The map max-pooled over ``block x block`` cells, a fresh uint8 ``(K + 2, L / block, W / block)``
+        array (:func:`~sb3_mavsn.mapping.pooling.max_pool`, computed for the present channels only).
+
+        :raises ValueError: for a block that does not divide the map's sides.
+        """
+        return max_pool(self._data, block, channels=self.present)
 
     def marked(self, channels: Sequence[int]) -> np.ndarray:
         """Boolean ``(L, W)``: where any of ``channels`` is above 0 (a fresh array).
@@ -407,7 +427,7 @@ class SemanticMap:
         _update_kernel(
             semantic, depth, pose.rotation, cx, cy, cz, pose.focal, self._bounds,
             OCCUPIED_MIN_HEIGHT, cy + OCCUPIED_HEADROOM, self.cap,
-            self._keys, self._bits, self._touched, self._data,
+            self._keys, self._bits, self._touched, self._data, self._present,
         )  # fmt: skip
 
     def merge(self, other: SemanticMap | np.ndarray) -> None:
@@ -420,14 +440,21 @@ class SemanticMap:
         if isinstance(other, SemanticMap):
             if other.frame != self.frame:
                 raise ValueError(f"other map has frame {other.frame}; expected {self.frame}")
-            array = other._data
+            array, channels = other._data, other.present
+            peak = int(array.max(initial=0)) if other.cap > self.cap else 0  # else no value can exceed cap
         else:
             array = other
-        if not isinstance(array, np.ndarray) or array.dtype != np.uint8 or array.shape != self._data.shape:
-            what = (
-                f"{array.dtype} array of shape {array.shape}" if isinstance(array, np.ndarray) else type(array).__name__
-            )
-            raise ValueError(f"other is a {what}; expected a uint8 array of shape {self._data.shape}")
-        if array.size and int(array.max()) > self.cap:
-            raise ValueError(f"other holds values up to {int(array.max())}; expected at most cap = {self.cap}")
-        np.maximum(self._data, array, out=self._data)
+            if not isinstance(array, np.ndarray) or array.dtype != np.uint8 or array.shape != self._data.shape:
+                what = (
+                    f"{array.dtype} array of shape {array.shape}"
+                    if isinstance(array, np.ndarray)
+                    else type(array).__name__
+                )
+                raise ValueError(f"other is a {what}; expected a uint8 array of shape {self._data.shape}")
+            peaks = array.reshape(array.shape[0], -1).max(axis=1, initial=0)
+            peak, channels = int(peaks.max(initial=0)), np.flatnonzero(peaks)
+        if peak > self.cap:
+            raise ValueError(f"other holds values up to {peak}; expected at most cap = {self.cap}")
+        for c in channels:  # only the channels the other map holds: most of the K classes are empty
+            np.maximum(self._data[c], array[c], out=self._data[c])
+        self._present[channels] = True

@@ -45,6 +45,23 @@ def _inflation_offsets(radius: float) -> tuple[tuple[int, int], ...]:
     return tuple(out)
 
 
+@njit(cache=True)
+def _blocked_kernel(occupied: np.ndarray, nx: int, nz: int, offsets: np.ndarray, base: int) -> np.ndarray:
+    """``blocked[g]``: whether an occupied cell lies at one of ``offsets`` from grid point ``g``'s cell
+    (cells outside the map count as free)."""
+    rows, cols = occupied.shape
+    blocked = np.zeros((nx, nz), dtype=np.bool_)
+    for gx in range(nx):
+        for gz in range(nz):
+            ci, cj = gx * _CELLS_PER_POINT + base, gz * _CELLS_PER_POINT + base
+            for k in range(offsets.shape[0]):
+                i, j = ci + offsets[k, 0], cj + offsets[k, 1]
+                if 0 <= i < rows and 0 <= j < cols and occupied[i, j]:
+                    blocked[gx, gz] = True
+                    break
+    return blocked
+
+
 def blocked_points(occupied: np.ndarray, grid: tuple[int, int], radius: float = AGENT_RADIUS) -> np.ndarray:
     """Grid points ``(nx, nz)`` that an occupied map cell ``(L, W)`` lies closer than ``radius`` to.
 
@@ -53,17 +70,9 @@ def blocked_points(occupied: np.ndarray, grid: tuple[int, int], radius: float = 
     nx, nz = grid
     if occupied.ndim != 2 or occupied.shape[0] < nx * _CELLS_PER_POINT or occupied.shape[1] < nz * _CELLS_PER_POINT:
         raise ValueError(f"occupied map has shape {occupied.shape}; expected (L, W) covering {nx}x{nz} grid points")
-    offsets = _inflation_offsets(radius)
-    pad = max(max(abs(a), abs(b)) for a, b in offsets) + _CELLS_PER_POINT
-    padded = np.pad(occupied.astype(bool), pad)
+    offsets = np.array(_inflation_offsets(radius), dtype=np.int64).reshape(-1, 2)
     base = _CELLS_PER_POINT // 2  # the cell whose upper corner is the point: index 5*g + 2
-    blocked = np.zeros((nx, nz), dtype=bool)
-    for di, dj in offsets:
-        i0, j0 = pad + base + di, pad + base + dj
-        blocked |= padded[
-            i0 : i0 + nx * _CELLS_PER_POINT : _CELLS_PER_POINT, j0 : j0 + nz * _CELLS_PER_POINT : _CELLS_PER_POINT
-        ]
-    return blocked
+    return _blocked_kernel(np.ascontiguousarray(occupied, dtype=np.bool_), nx, nz, offsets, base)
 
 
 @njit(cache=True)
