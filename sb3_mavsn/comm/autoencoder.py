@@ -350,7 +350,8 @@ class MapLink:
         self._map: np.ndarray | None = None
         self._message: np.ndarray | None = None
         self._codes: np.ndarray | None = None
-        self._values: torch.Tensor | None = None
+        self._decoded: np.ndarray | None = None
+        """The last decoded map, padded to whole blocks ``(K + 2, rows * 4, cols * 4)``."""
 
     def send(self, semantic_map: np.ndarray) -> np.ndarray:
         """The message of ``semantic_map`` (see :meth:`MapCodec.encode`)."""
@@ -375,17 +376,23 @@ class MapLink:
         return message
 
     def receive(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-        """The map ``message`` carries (see :meth:`MapCodec.decode`)."""
+        """The map ``message`` carries (see :meth:`MapCodec.decode`); only changed codes are decoded
+        and written into the previous map."""
         codes, size = self.codec.message_codes(message, shape)
-        if self._codes is None or self._values is None or self._codes.shape != codes.shape:
+        blocks = blocks_of(size)
+        if self._codes is None or self._decoded is None or self._codes.shape != codes.shape:
             values = self.codec.block_values(self.codec.block_logits(codes))
-            self._values = values.clone()  # a normal tensor, updated in place below
+            full = unpack_blocks(values, blocks, (blocks[0] * PATCH, blocks[1] * PATCH))
+            self._decoded = full.numpy().copy()
         else:
-            changed = torch.from_numpy((codes.numpy() != self._codes).any(axis=1))
-            if bool(changed.any()):
-                self._values[changed] = self.codec.block_values(self.codec.decode_codes(codes[changed]))
+            changed = np.flatnonzero((codes.numpy() != self._codes).any(axis=1))
+            if len(changed):
+                values = self.codec.block_values(self.codec.decode_codes(codes[torch.from_numpy(changed)]))
+                bi, bj = np.divmod(changed, blocks[1])
+                cells = values.numpy().reshape(len(changed), PATCH, PATCH, NUM_CHANNELS).transpose(0, 3, 1, 2)
+                self._decoded.reshape(NUM_CHANNELS, blocks[0], PATCH, blocks[1], PATCH)[:, bi, :, bj, :] = cells
         self._codes = codes.numpy().copy()
-        return unpack_blocks(self._values, blocks_of(size), size).numpy().copy()
+        return self._decoded[:, : size[0], : size[1]].copy()
 
 
 def compression_ratio(shape: tuple[int, int] = FRAME_SHAPE, codec: MapCodec | None = None) -> float:
