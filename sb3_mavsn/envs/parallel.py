@@ -184,15 +184,18 @@ class MAVSNParallelEnv(ParallelEnv):
 
     # ---------------------------------------------------- perceive and share
     def _perceive(self) -> None:
-        """Every active agent looks, segments and maps what it sees."""
+        """Every active agent looks, segments and maps what it sees (all agents' views segmented in one batch)."""
         sim = self._sim
         assert sim is not None
         cam_h = sim.scene.camera_height
-        for a, know in enumerate(self._know):
-            if sim.done[a]:
-                continue
-            view = sim.view(a, rgb=self._needs_rgb)
-            know.semantic = self._segmenter.segment(view)
+        active = [a for a in range(sim.num_agents) if not sim.done[a]]
+        if not active:
+            return
+        views = [sim.view(a, rgb=self._needs_rgb) for a in active]
+        labels = self._segmenter.segment_views(views)  # one network pass for all agents
+        for a, view, semantic in zip(active, views, labels, strict=True):
+            know = self._know[a]
+            know.semantic = semantic
             know.depth = view.depth
             pose = sim.poses[a]
             x, z = sim.position(a)
