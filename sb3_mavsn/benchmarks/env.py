@@ -4,7 +4,8 @@ A decision is one agent's sub-goal; each ``step()`` runs the BFS low level for u
 primitive steps with rendering, segmentation, mapping, key-object maps, communication and
 the observations of every agent. Random sub-goals drive the env over several test tasks;
 the first reset (JIT compilation, scene generation) is not timed. Maps travel raw (the default
-codec), except for the ``_autoencoder`` figure.
+codec), except for the ``_autoencoder`` figure and the ``_paper`` one: the paper's own setting,
+learned segmentation and the autoencoder channel.
 """
 
 from __future__ import annotations
@@ -46,4 +47,5 @@ def env_benchmark() -> dict[str, float]:
         "agent_decisions_per_s_oracle": round(decisions_per_second("oracle"), 1),
         "agent_decisions_per_s_learned": round(decisions_per_second("learned"), 1),
         "agent_decisions_per_s_autoencoder": round(decisions_per_second("oracle", codec="autoencoder"), 1),
+        "agent_decisions_per_s_paper": round(decisions_per_second("learned", codec="autoencoder"), 1),
     }
