@@ -12,11 +12,14 @@ gaps that DESIGN.md lists, all mended here in one place:
 - at an episode end the Markov wrapper merges the auto-reset's infos over the final step's,
   so ``info`` would describe the next episode: :class:`FinalInfoMarkovVectorEnv` keeps the
   final infos (as SB3's own VecEnvs do);
-- SB3 adds no Monitor to a VecEnv: the result is wrapped in ``VecMonitor``.
+- SB3 adds no Monitor to a VecEnv: the result is wrapped in ``VecMonitor``;
+- SB3's ``VecEnvWrapper`` caches its class's members (a ``mappingproxy`` among them), so
+  ``pickle.dumps`` of a ``VecMonitor`` fails: :class:`PicklableVecMonitor` rebuilds that cache on load.
 """
 
 from __future__ import annotations
 
+import inspect
 from typing import Any
 
 import numpy as np
@@ -26,6 +29,19 @@ from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
 import sb3_mavsn
+
+
+class PicklableVecMonitor(VecMonitor):
+    """SB3's ``VecMonitor`` that pickles without its cached ``class_attributes`` and rebuilds them on load."""
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        del state["class_attributes"]
+        return state
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self.__dict__.update(state)
+        self.class_attributes = dict(inspect.getmembers(type(self)))
 
 
 class FinalInfoMarkovVectorEnv(MarkovVectorEnv):
@@ -111,4 +127,4 @@ def make_vec_env(env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | 
     vec = SeededSB3VecEnv(concat)
     if seed is not None:
         vec.seed(seed)
-    return VecMonitor(vec)
+    return PicklableVecMonitor(vec)

@@ -57,6 +57,7 @@ import numpy as np
 from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
+from sb3_mavsn.envs.actions import validate_actions
 from sb3_mavsn.envs.config import MAP_EXTENT, SUBGOAL_CELL, EnvConfig
 from sb3_mavsn.envs.knowledge import AgentKnowledge, visible_near_targets
 from sb3_mavsn.envs.rewards import DistanceFields
@@ -334,20 +335,11 @@ class MAVSNParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, int]) -> tuple[dict, dict, dict, dict, dict]:
         """One decision per agent (see the module docstring)."""
         sim = self._sim
-        if sim is None or not self.agents:
-            raise RuntimeError("call reset() before step() (the episode has ended)")
-        missing = [agent for agent in self.agents if agent not in actions]
-        if missing:
-            raise ValueError(f"no action for {missing}; expected one per agent in {self.agents}")
-        chosen = []
-        for agent in self.possible_agents:
-            act = actions[agent]
-            if isinstance(act, np.ndarray) and act.shape == () and np.issubdtype(act.dtype, np.integer):
-                act = act.item()  # what SB3's predict returns for one observation
-            space = self.action_space(agent)
-            if isinstance(act, bool) or not isinstance(act, int | np.integer) or not 0 <= act < space.n:
-                raise ValueError(f"action {act!r} of {agent} is outside {space}")
-            chosen.append(int(act))
+        if sim is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.agents:
+            raise RuntimeError("the episode has ended; call reset() before step()")
+        chosen = validate_actions(actions, self.agents, self.possible_agents, self._action_spaces)
         was_done = list(sim.done)
         rewards = [0.0] * sim.num_agents
         if self.config.action_mode == "primitive":

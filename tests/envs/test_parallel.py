@@ -547,9 +547,38 @@ def test_task_index_out_of_range_raises(index: int) -> None:
         env.reset(options={"task_index": index})
 
 
-def test_step_before_reset_raises() -> None:
-    with pytest.raises(RuntimeError, match="reset"):
+def test_step_before_reset_says_so_and_step_after_the_end_says_the_episode_ended() -> None:
+    with pytest.raises(RuntimeError, match=r"^call reset\(\) before step\(\)$"):
         make(1).step({"agent_0": 0})
+    env = make(1, max_steps=1, action_mode="primitive")
+    env.reset(seed=0)
+    env.step({"agent_0": int(A.ROTATE_RIGHT)})
+    assert env.agents == []
+    with pytest.raises(RuntimeError, match=r"^the episode has ended; call reset\(\)"):
+        env.step({"agent_0": int(A.ROTATE_RIGHT)})
+
+
+@pytest.mark.parametrize(
+    ("actions", "error", "named"),
+    [
+        ({"agent_0": 0, "agent_1": 0, "agent_9": None}, ValueError, r"unknown agent\(s\) \['agent_9'\]"),
+        ({"agent_0": 0, "agent_1": 0, 0: 1}, ValueError, r"unknown agent\(s\) \[0\]"),
+        ([0, 0], TypeError, r"actions is a list \(\[0, 0\]\); expected a dict"),
+        (np.array([0, 0]), TypeError, "actions is a ndarray"),
+        (None, TypeError, "actions is a NoneType"),
+        ({"agent_0": 0, "agent_1": np.array([1])}, ValueError, r"action array\(\[1\]\) of agent_1"),
+        ({"agent_0": 0, "agent_1": np.array(1.0)}, ValueError, "of agent_1 is outside Discrete"),
+    ],
+)
+def test_step_rejects_a_non_dict_unknown_agents_and_non_integer_arrays(
+    actions: Any, error: type[Exception], named: str
+) -> None:
+    env = make(2)
+    env.reset(seed=0)
+    with pytest.raises(error, match=named):
+        env.step(actions)
+    assert env.agents == ["agent_0", "agent_1"]
+    env.step({"agent_0": 0, "agent_1": np.int64(1)})  # the env is still usable
 
 
 def test_gymnasium_ids_are_single_agent() -> None:

@@ -3,6 +3,7 @@ flags, attribute access, the monitor, and a tiny deterministic PPO run."""
 
 from __future__ import annotations
 
+import pickle
 from typing import Any
 
 import numpy as np
@@ -137,3 +138,18 @@ def test_vec_monitor_reports_episode_return_and_length() -> None:
     # The next step starts a fresh episode: no episode info until it ends.
     _, _, dones, infos = vec.step(np.zeros(2, dtype=np.int64))
     assert not dones.any() and all("episode" not in info for info in infos)
+
+
+def test_a_vec_env_pickles_mid_episode_and_the_copy_steps_like_the_original() -> None:
+    assert pickle.dumps(sb3_mavsn.make_vec_env(ENV_ID, num_agents=2))  # the issue's one-liner
+    vec = make_vec()
+    vec.reset()
+    actions = np.array([5, 77, 130, 200])
+    vec.step(actions)
+    copy = pickle.loads(pickle.dumps(vec))
+    assert type(copy) is type(vec) and copy.get_attr("render_mode") == [None] * 4
+    for _ in range(3):
+        (obs, rewards, dones, infos), (obs2, rewards2, dones2, infos2) = vec.step(actions), copy.step(actions)
+        assert all(np.array_equal(obs[key], obs2[key]) for key in obs)
+        assert np.array_equal(rewards, rewards2) and np.array_equal(dones, dones2)
+        assert [info["pose"] for info in infos] == [info["pose"] for info in infos2]
