@@ -56,6 +56,9 @@ class EnvConfig:
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
     :param macro_steps: d, the most primitive steps per sub-goal.
+    :param max_cycles: decision budget (``step()`` calls) of an episode, PettingZoo's
+        ``max_cycles``: the episode is truncated after that many; ``None`` (default): no limit
+        but ``max_steps``.
     :param alpha: weight of the target-distance term of the paper's reward.
     :param beta: weight of the key-object-distance term.
     :param found_reward: extra reward to an agent for each target its Found finds (default 0).
@@ -79,6 +82,7 @@ class EnvConfig:
     resolution: int = 128
     max_steps: int = 500
     macro_steps: int = 10
+    max_cycles: int | None = None
     alpha: float = 0.7
     beta: float = 0.3
     found_reward: float = 0.0
@@ -112,6 +116,10 @@ class EnvConfig:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or not low <= value <= high:
                 raise ValueError(f"{name} is {value!r}; expected an integer in {low}..{high}")
+        cycles = self.max_cycles
+        bad_cycles = isinstance(cycles, bool) or not isinstance(cycles, int) or not 1 <= cycles <= 100_000
+        if cycles is not None and bad_cycles:
+            raise ValueError(f"max_cycles is {cycles!r}; expected None or an integer in 1..100000")
         for name in ("alpha", "beta", "found_reward", "success_reward", "step_penalty"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):

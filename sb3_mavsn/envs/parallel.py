@@ -32,7 +32,8 @@ Rewards
 
 Termination
     Terminated when every agent has performed Done; truncated when ``max_steps`` (500)
-    primitive steps have passed. A Done agent stays in ``agents``, frozen, until the end.
+    primitive steps or ``max_cycles`` decisions (default: no limit) have passed. A Done agent
+    stays in ``agents``, frozen, until the end.
 
 Communication
     ``comm``: at every decision each agent encodes its own map and sends it to the agents
@@ -192,6 +193,7 @@ class MAVSNParallelEnv(ParallelEnv):
             know.last_point = (pose.gx, pose.gz)
             know.path = [pose]
         self._step_count = 0
+        self._decisions = 0
         self._perceive()
         self._communicate()
         self.agents = list(self.possible_agents)
@@ -340,6 +342,7 @@ class MAVSNParallelEnv(ParallelEnv):
         if not self.agents:
             raise RuntimeError("the episode has ended; call reset() before step()")
         chosen = validate_actions(actions, self.agents, self.possible_agents, self._action_spaces)
+        self._decisions += 1
         was_done = list(sim.done)
         rewards = [0.0] * sim.num_agents
         if self.config.action_mode == "primitive":
@@ -374,7 +377,8 @@ class MAVSNParallelEnv(ParallelEnv):
             rewards[a] = cfg.alpha * (old_to - new_to) + cfg.beta * (old_ko - new_ko) + extra[a]
             know.last_point = points[a]
         terminated = all(sim.done)
-        truncated = not terminated and self._step_count >= cfg.max_steps
+        out_of_cycles = cfg.max_cycles is not None and self._decisions >= cfg.max_cycles
+        truncated = not terminated and (self._step_count >= cfg.max_steps or out_of_cycles)
         if terminated and sim.success:
             rewards = [r + cfg.success_reward if not was_done[a] else r for a, r in enumerate(rewards)]
         self._communicate()

@@ -207,3 +207,20 @@ def test_different_seeds_draw_different_tasks(env_id: str) -> None:
         obs, info = env.reset(seed=seed)
         drawn.add((info["task_index"], info["pose"], obs["targets"].tobytes()))
     assert len(drawn) > 1
+
+
+def test_sb3s_generic_multi_input_policy_builds_silently_and_flattens_the_map() -> None:
+    """README, Training: the decision on ``PPO("MultiInputPolicy", ...)`` (kept as SB3's flat baseline)."""
+    from stable_baselines3 import PPO
+
+    env = gymnasium.make("MAVSN-v0", resolution=16)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model = PPO("MultiInputPolicy", env, n_steps=4, batch_size=4, n_epochs=1, seed=0)
+    space = env.observation_space
+    flat = sum(int(np.prod(space[key].shape)) for key in space.spaces)
+    assert model.policy.features_dim == flat == (NUM_CATEGORIES + 4) * 16 * 16 + 7 + 5 + NUM_CATEGORIES == 23_138
+    extractors = model.policy.features_extractor.extractors.values()
+    assert all(type(extractor).__name__ == "Flatten" for extractor in extractors)
+    params = sum(p.numel() for p in model.policy.parameters())
+    assert 2.9e6 < params < 3.1e6  # the README's "3.0 M parameters"
