@@ -470,11 +470,15 @@ class MAVSNParallelEnv(ParallelEnv):
         from sb3_mavsn.sim.topdown import draw_topdown
 
         sim = self._sim
-        drawn = draw_topdown(sim.scene, RENDER_PIXELS_PER_METRE, sim.targets, [k.path for k in self._know], False)
-        # One frame size per family (video encoders need it): the top view on a fixed canvas.
+        # One frame size per family (video encoders need it): the top view scaled to fill a
+        # fixed square canvas along the scene's longer side, centred.
         side = int(MAP_EXTENT[self.config.family] * RENDER_PIXELS_PER_METRE)
+        x0, z0, x1, z1 = sim.scene.bounds
+        ppm = int(side // max(x1 - x0, z1 - z0))
+        drawn = draw_topdown(sim.scene, ppm, sim.targets, [k.path for k in self._know], False)
         top = np.full((side, side, 3), 30, dtype=np.uint8)
-        top[: drawn.shape[0], : drawn.shape[1]] = drawn[:side, :side]
+        dz, dx = (side - drawn.shape[0]) // 2, (side - drawn.shape[1]) // 2
+        top[dz : dz + drawn.shape[0], dx : dx + drawn.shape[1]] = drawn
         views = np.concatenate([sim.view(a, rgb=True).rgb for a in range(sim.num_agents)], axis=1)
         scale = top.shape[1] / views.shape[1]
         views = cv2.resize(

@@ -137,6 +137,21 @@ def test_render_frames_keep_one_even_size_across_tasks(env_id: str) -> None:
     assert shape[0] % 2 == 0 and shape[1] % 2 == 0
 
 
+def test_the_top_view_fills_most_of_its_panel(env_id: str) -> None:
+    # Drawn at a fixed 60 px/m on the family's canvas, a rooms scene filled about a fifth of it.
+    env = gymnasium.make(env_id, render_mode="rgb_array", resolution=16)
+    for seed in range(3):
+        env.reset(seed=seed)
+        top, _ = _top_and_view(env.render())
+        drawn = (top != 30).any(axis=2)  # 30: the canvas around the scene
+        assert drawn.mean() > 0.6, f"seed {seed}: the scene covers {drawn.mean():.0%} of the top view"
+        rows, cols = np.nonzero(drawn)
+        margins = (rows.min(), top.shape[0] - 1 - rows.max(), cols.min(), top.shape[1] - 1 - cols.max())
+        assert abs(margins[0] - margins[1]) <= 1 and abs(margins[2] - margins[3]) <= 1  # centred
+        # along its longer side it spans the panel (whole pixels per metre leave under 2%)
+        assert min(margins[0] + margins[1], margins[2] + margins[3]) < top.shape[0] / 50
+
+
 def test_render_without_render_mode_returns_none(env_id: str) -> None:
     env = gymnasium.make(env_id)
     env.reset(seed=0)
