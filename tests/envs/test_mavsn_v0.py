@@ -1,4 +1,4 @@
-"""The PettingZoo family module :mod:`sb3_mavsn.mavsn_v0` and the ``max_cycles`` option: PettingZoo's
+"""The PettingZoo family module :mod:`sb3_mavsn.envs.mavsn_v0` and the ``max_cycles`` option: PettingZoo's
 module-level ``max_cycles_test`` and the AEC API test run on it."""
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from pettingzoo.test import api_test, max_cycles_test, parallel_api_test
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-from sb3_mavsn import mavsn_v0
+from sb3_mavsn.envs import mavsn_v0
 from sb3_mavsn.envs.parallel import MAVSNParallelEnv
 from sb3_mavsn.scenes import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps

@@ -5,7 +5,7 @@
 order-enforcing wrapper, so module-level checkers such as
 ``pettingzoo.test.max_cycles_test(mavsn_v0)`` run::
 
-    from sb3_mavsn import mavsn_v0
+    from sb3_mavsn.envs import mavsn_v0
 
     env = mavsn_v0.parallel_env(num_agents=3, max_cycles=25)
 
