@@ -3,9 +3,11 @@ every step is checked against the env's invariants (found targets are task targe
 found and all Done, agents on distinct free cells, byte counts consistent, observations inside their
 spaces, identical replays for identical seeds).
 
-The default run fuzzes a few episodes; ``-m expensive`` soaks 10,000 episodes over both suites and
-every mode, recording RSS every 500 episodes. The same soak runs as a script (progress on stdout,
-one JSON line per RSS record, a summary with the growth per 1,000 episodes at the end)::
+The default run fuzzes a few episodes with hypothesis; ``-m expensive`` soaks 10,000 episodes over
+both suites and every mode, recording RSS every 500 episodes. The soak draws from the same option
+table with a seeded numpy generator instead of hypothesis, so that hypothesis' own bookkeeping
+stays out of the RSS. It also runs as a script (progress on stdout, one JSON line per RSS record,
+a summary with the growth per 1,000 episodes at the end)::
 
     python tests/envs/test_fuzz.py --episodes 10000 [--log rss.jsonl]
 """
@@ -32,6 +34,7 @@ from hypothesis import strategies as st
 import sb3_mavsn
 from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, raw_map_bytes
 from sb3_mavsn.envs.config import ACTION_MODES, CODECS, MAP_EXTENT, OBSERVATIONS, SEGMENTATIONS, SHARING
+from sb3_mavsn.envs.registration import suite_specs
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE
 from sb3_mavsn.scenes import load_scene
 from sb3_mavsn.sim.navgrid import reachable_mask
@@ -189,6 +192,10 @@ def test_fuzzed_episodes_keep_every_invariant_and_replay_identically_in_a_fresh_
 ) -> None:
     first = run_episode(make_env(mode, choice), seed, action_seed, teacher)
     assert run_episode(make_env(mode, choice), seed, action_seed, teacher) == first
+
+
+def test_the_fuzzed_ids_are_the_registry() -> None:
+    assert sorted(ENV_IDS) == sorted(suite_specs())
 
 
 def test_the_invariants_catch_a_broken_episode() -> None:
