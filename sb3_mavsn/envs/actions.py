@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import reprlib
 from collections.abc import Mapping, Sequence
 
 import numpy as np
@@ -25,8 +26,8 @@ def validate_actions(
     """
     if not isinstance(actions, Mapping):
         raise TypeError(
-            f"actions is a {type(actions).__name__} ({actions!r}); expected a dict with one action per agent "
-            f"in {list(live_agents)}"
+            f"actions is a {type(actions).__name__} ({reprlib.repr(actions)}); "
+            f"expected a dict with one action per agent in {list(live_agents)}"
         )
     unknown = [key for key in actions if key not in possible_agents]
     if unknown:

@@ -29,3 +29,10 @@ def test_an_agent_that_left_the_episode_is_named_apart_from_unknown_agents() -> 
 def test_a_bad_value_names_it_the_agent_and_the_range(value: object) -> None:
     with pytest.raises(ValueError, match=r"of agent_1 is outside Discrete\(7\); expected an integer in 0\.\.6"):
         validate_actions({"agent_0": 0, "agent_1": value, "agent_2": 0}, POSSIBLE, POSSIBLE, SPACES)
+
+
+def test_a_long_non_mapping_is_named_on_one_line() -> None:
+    named = r"^actions is a ndarray \(array\(\[ 0,  1\.\.\., 97, 98, 99\]\)\); expected a dict"
+    with pytest.raises(TypeError, match=named) as error:
+        validate_actions(np.arange(100), POSSIBLE, POSSIBLE, SPACES)
+    assert "\n" not in str(error.value)
