@@ -32,7 +32,8 @@ Rewards
 
 Termination
     Terminated when every agent has performed Done; truncated when ``max_steps`` (500)
-    primitive steps have passed. A Done agent stays in ``agents``, frozen, until the end.
+    primitive steps or ``max_cycles`` decisions (default: no limit) have passed. A Done agent
+    stays in ``agents``, frozen, until the end.
 
 Communication
     ``comm``: at every decision each agent encodes its own map and sends it to the agents
@@ -68,6 +69,7 @@ from pettingzoo import ParallelEnv
 
 from sb3_mavsn.checks import is_integer
 from sb3_mavsn.comm.protocol import CommProtocol
+from sb3_mavsn.envs.actions import validate_actions
 from sb3_mavsn.envs.config import MAP_EXTENT, EnvConfig
 from sb3_mavsn.envs.knowledge import AgentKnowledge
 from sb3_mavsn.envs.observations import ObservationBuilder
@@ -177,6 +179,7 @@ class MAVSNParallelEnv(ParallelEnv):
             know.last_point = (pose.gx, pose.gz)
             know.path = [pose]
         self._step_count = 0
+        self._decisions = 0
         self._perceive()
         self._share()
         self.agents = list(self.possible_agents)
@@ -280,20 +283,12 @@ class MAVSNParallelEnv(ParallelEnv):
     def step(self, actions: dict[str, int]) -> tuple[dict, dict, dict, dict, dict]:
         """One decision per agent (see the module docstring)."""
         sim = self._sim
-        if sim is None or not self.agents:
-            raise RuntimeError("call reset() before step() (the episode has ended)")
-        missing = [agent for agent in self.agents if agent not in actions]
-        if missing:
-            raise ValueError(f"no action for {missing}; expected one per agent in {self.agents}")
-        chosen = []
-        for agent in self.possible_agents:
-            act = actions[agent]
-            if isinstance(act, np.ndarray) and act.shape == () and np.issubdtype(act.dtype, np.integer):
-                act = act.item()  # what SB3's predict returns for one observation
-            space = self.action_space(agent)
-            if not is_integer(act) or not 0 <= act < space.n:
-                raise ValueError(f"action {act!r} of {agent} is outside {space}")
-            chosen.append(int(act))
+        if sim is None:
+            raise RuntimeError("call reset() before step()")
+        if not self.agents:
+            raise RuntimeError("the episode has ended; call reset() before step()")
+        chosen = validate_actions(actions, self.agents, self.possible_agents, self._action_spaces)
+        self._decisions += 1
         was_done = list(sim.done)
         cfg = self.config
         if cfg.action_mode == "primitive":
@@ -325,7 +320,8 @@ class MAVSNParallelEnv(ParallelEnv):
             rewards[a] = subgoal_reward(self._fields, know.last_point, points[a], cfg.alpha, cfg.beta) + extra[a]
             know.last_point = points[a]
         terminated = all(sim.done)
-        truncated = not terminated and self._step_count >= cfg.max_steps
+        out_of_cycles = cfg.max_cycles is not None and self._decisions >= cfg.max_cycles
+        truncated = not terminated and (self._step_count >= cfg.max_steps or out_of_cycles)
         if terminated and sim.success:
             rewards = [r + cfg.success_reward if not was_done[a] else r for a, r in enumerate(rewards)]
         self._share()
@@ -372,11 +368,15 @@ class MAVSNParallelEnv(ParallelEnv):
         from sb3_mavsn.sim.topdown import draw_topdown
 
         sim = self._sim
-        drawn = draw_topdown(sim.scene, RENDER_PIXELS_PER_METRE, sim.targets, [k.path for k in self._know], False)
-        # One frame size per family (video encoders need it): the top view on a fixed canvas.
+        # One frame size per family (video encoders need it): the top view scaled to fill a
+        # fixed square canvas along the scene's longer side, centred.
         side = int(MAP_EXTENT[self.config.family] * RENDER_PIXELS_PER_METRE)
+        x0, z0, x1, z1 = sim.scene.bounds
+        ppm = int(side // max(x1 - x0, z1 - z0))
+        drawn = draw_topdown(sim.scene, ppm, sim.targets, [k.path for k in self._know], False)
         top = np.full((side, side, 3), 30, dtype=np.uint8)
-        top[: drawn.shape[0], : drawn.shape[1]] = drawn[:side, :side]
+        dz, dx = (side - drawn.shape[0]) // 2, (side - drawn.shape[1]) // 2
+        top[dz : dz + drawn.shape[0], dx : dx + drawn.shape[1]] = drawn
         views = np.concatenate([sim.view(a, rgb=True).rgb for a in range(sim.num_agents)], axis=1)
         scale = top.shape[1] / views.shape[1]
         views = cv2.resize(
