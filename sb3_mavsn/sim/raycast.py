@@ -9,6 +9,12 @@ The shell (floor, ceiling and outer walls) is intersected analytically for every
 Ray directions are not normalised: their camera-frame ``z`` is 1, so the ray parameter of a
 hit *is* the depth along the optical axis (the z-buffer depth AI2-THOR reports).
 
+Speed without changing a bit: one call draws every view of a step (:func:`render_views`);
+per-pixel tables are laid out by component (``(3, P)``) and the per-pixel loops are written
+branch-free (selects, not jumps), so LLVM vectorises them, with the same floating-point
+operations in the same order as the scalar code they replaced (``tests/sim`` holds digests of
+the outputs of that code).
+
 Face codes: 0/1 the box's ``-x``/``+x`` side, 2/3 ``-y``/``+y`` (bottom/top), 4/5 ``-z``/``+z``.
 """
 
@@ -23,8 +29,10 @@ _BIG = 1e30
 
 
 @njit(cache=True, fastmath=True)
-def cast_shell(
-    cam: np.ndarray,
+def _cast_shell(
+    c0: float,
+    c1: float,
+    c2: float,
     dirs: np.ndarray,
     bounds: np.ndarray,
     ceiling: float,
@@ -32,50 +40,41 @@ def cast_shell(
     inst: np.ndarray,
     face: np.ndarray,
 ) -> None:
-    """First hit of every ray ``(P, 3)`` with the shell: floor (instance 0), ceiling (1), outer walls (2)."""
+    """First hit of every ray ``(3, P)`` with the shell: floor (instance 0), ceiling (1), outer walls (2)."""
     x0, z0, x1, z1 = bounds[0], bounds[1], bounds[2], bounds[3]
-    for p in range(dirs.shape[0]):
-        dx, dy, dz = dirs[p, 0], dirs[p, 1], dirs[p, 2]
-        t = _BIG
-        f = 0
-        n = 2
-        if dx > 0.0:
-            t = (x1 - cam[0]) / dx
-            f = 0
-        elif dx < 0.0:
-            t = (x0 - cam[0]) / dx
-            f = 1
-        if dz > 0.0:
-            tz = (z1 - cam[2]) / dz
-            if tz < t:
-                t, f = tz, 4
-        elif dz < 0.0:
-            tz = (z0 - cam[2]) / dz
-            if tz < t:
-                t, f = tz, 5
-        if dy < 0.0:
-            ty = -cam[1] / dy
-            if ty < t:
-                t, f, n = ty, 3, 0
-        elif dy > 0.0:
-            ty = (ceiling - cam[1]) / dy
-            if ty < t:
-                t, f, n = ty, 2, 1
-        depth[p] = t
-        inst[p] = n
-        face[p] = f
+    for p in range(dirs.shape[1]):
+        dx, dy, dz = dirs[0, p], dirs[1, p], dirs[2, p]
+        # The wall (or floor / ceiling) each component points at; a zero component hits none.
+        tx = ((x1 if dx > 0.0 else x0) - c0) / (dx if dx != 0.0 else 1.0)
+        t = tx if dx != 0.0 else _BIG
+        f = 1 if dx < 0.0 else 0
+        tz = ((z1 if dz > 0.0 else z0) - c2) / (dz if dz != 0.0 else 1.0)
+        nearer = dz != 0.0 and tz < t
+        t = tz if nearer else t
+        f = (4 if dz > 0.0 else 5) if nearer else f
+        ty = (-c1 if dy < 0.0 else ceiling - c1) / (dy if dy != 0.0 else 1.0)
+        nearer = dy != 0.0 and ty < t
+        depth[p] = ty if nearer else t
+        inst[p] = (0 if dy < 0.0 else 1) if nearer else 2
+        face[p] = (3 if dy < 0.0 else 2) if nearer else f
 
 
 @njit(cache=True, fastmath=True)
 def _screen_rect(
-    cam: np.ndarray, rotation: np.ndarray, focal: float, width: int, height: int, box: np.ndarray
+    cam: np.ndarray,
+    rotation: np.ndarray,
+    focal: float,
+    width: int,
+    height: int,
+    box: np.ndarray,
+    corners: np.ndarray,
 ) -> tuple[int, int, int, int]:
     """Pixel rows ``i0..i1`` and columns ``j0..j1`` that can see ``box`` (empty when ``i0 > i1``).
 
     The bounding rectangle of the projected corners in front of the near plane and of the
     points where the box's edges cross it: it contains the whole visible projection.
+    ``corners`` is ``(8, 3)`` scratch space.
     """
-    corners = np.empty((8, 3))
     n_front = 0
     for k in range(8):
         vx = (box[3] if k & 1 else box[0]) - cam[0]
@@ -118,50 +117,49 @@ def _screen_rect(
 
 
 @njit(cache=True, fastmath=True)
-def cast_boxes(
+def _cast_box(
     cam: np.ndarray,
     rotation: np.ndarray,
     focal: float,
     width: int,
     inv_dirs: np.ndarray,
-    boxes: np.ndarray,
-    box_inst: np.ndarray,
+    box: np.ndarray,
+    ident: int,
     depth: np.ndarray,
     inst: np.ndarray,
     face: np.ndarray,
+    corners: np.ndarray,
 ) -> None:
-    """Draw boxes ``(B, 6)`` into the z-buffer ``depth`` ``(P,)`` with their instance ids and faces.
+    """Draw one box into the z-buffer ``depth`` ``(P,)`` with its instance id and faces.
 
-    ``inv_dirs`` holds ``1 / direction`` per pixel (a huge value for a zero component).
+    ``inv_dirs`` ``(3, P)`` holds ``1 / direction`` per pixel (a huge value for a zero component).
     """
     height = depth.shape[0] // width
-    for b in range(boxes.shape[0]):
-        i0, i1, j0, j1 = _screen_rect(cam, rotation, focal, width, height, boxes[b])
-        if i0 > i1:
-            continue
-        ax0, ax1 = boxes[b, 0] - cam[0], boxes[b, 3] - cam[0]
-        ay0, ay1 = boxes[b, 1] - cam[1], boxes[b, 4] - cam[1]
-        az0, az1 = boxes[b, 2] - cam[2], boxes[b, 5] - cam[2]
-        ident = box_inst[b]
-        for i in range(i0, i1 + 1):
-            for p in range(i * width + j0, i * width + j1 + 1):
-                ix, iy, iz = inv_dirs[p, 0], inv_dirs[p, 1], inv_dirs[p, 2]
-                ta, tb = ax0 * ix, ax1 * ix
-                tmin, tmax, f = min(ta, tb), max(ta, tb), (0 if ix > 0 else 1)
-                ta, tb = ay0 * iy, ay1 * iy
-                lo, hi = min(ta, tb), max(ta, tb)
-                if lo > tmin:
-                    tmin, f = lo, (2 if iy > 0 else 3)
-                tmax = min(tmax, hi)
-                ta, tb = az0 * iz, az1 * iz
-                lo, hi = min(ta, tb), max(ta, tb)
-                if lo > tmin:
-                    tmin, f = lo, (4 if iz > 0 else 5)
-                tmax = min(tmax, hi)
-                if tmin <= tmax and tmin >= NEAR and tmin < depth[p]:
-                    depth[p] = tmin
-                    inst[p] = ident
-                    face[p] = f
+    i0, i1, j0, j1 = _screen_rect(cam, rotation, focal, width, height, box, corners)
+    if i0 > i1:
+        return
+    ax0, ax1 = box[0] - cam[0], box[3] - cam[0]
+    ay0, ay1 = box[1] - cam[1], box[4] - cam[1]
+    az0, az1 = box[2] - cam[2], box[5] - cam[2]
+    for i in range(i0, i1 + 1):
+        for p in range(i * width + j0, i * width + j1 + 1):
+            ix, iy, iz = inv_dirs[0, p], inv_dirs[1, p], inv_dirs[2, p]
+            ta, tb = ax0 * ix, ax1 * ix
+            tmin, tmax, f = min(ta, tb), max(ta, tb), (0 if ix > 0 else 1)
+            ta, tb = ay0 * iy, ay1 * iy
+            lo, hi = min(ta, tb), max(ta, tb)
+            f = (2 if iy > 0 else 3) if lo > tmin else f
+            tmin = lo if lo > tmin else tmin
+            tmax = min(tmax, hi)
+            ta, tb = az0 * iz, az1 * iz
+            lo, hi = min(ta, tb), max(ta, tb)
+            f = (4 if iz > 0 else 5) if lo > tmin else f
+            tmin = lo if lo > tmin else tmin
+            tmax = min(tmax, hi)
+            if tmin <= tmax and tmin >= NEAR and tmin < depth[p]:
+                depth[p] = tmin
+                inst[p] = ident
+                face[p] = f
 
 
 TEXTURE_TILE = 128
@@ -193,14 +191,16 @@ def texture_tiles() -> np.ndarray:
     return tiles
 
 
-_TILES = texture_tiles()
-_FACE_LIGHT = np.array([0.62, 0.80, 0.55, 1.0, 0.70, 0.88])
+TILES = texture_tiles()
+FACE_LIGHT = np.array([0.62, 0.80, 0.55, 1.0, 0.70, 0.88])
 """Light per face code: from above and slightly from +x/+z, with ambient."""
 
 
 @njit(cache=True, fastmath=True)
 def _shade(
-    cam: np.ndarray,
+    c0: float,
+    c1: float,
+    c2: float,
     dirs: np.ndarray,
     depth: np.ndarray,
     inst: np.ndarray,
@@ -213,6 +213,12 @@ def _shade(
     rgb: np.ndarray,
     semantic: np.ndarray,
 ) -> None:
+    """Fill ``rgb`` ``(P, 3)`` uint8 and ``semantic`` ``(P,)`` from the cast buffers and the ``(3, P)`` ray table.
+
+    Colour = instance colour x texture x Lambert shading by face orientation x a mild
+    fall-off with distance, so one category looks different across instances, faces,
+    textures and distances.
+    """
     scale = TEXTURE_TILE / TEXTURE_TILE_METRES
     mask = TEXTURE_TILE - 1
     texels = TEXTURE_TILE * TEXTURE_TILE
@@ -221,9 +227,9 @@ def _shade(
         t = depth[p]
         n = inst[p]
         f = face[p]
-        px = cam[0] + t * dirs[p, 0]
-        py = cam[1] + t * dirs[p, 1]
-        pz = cam[2] + t * dirs[p, 2]
+        px = c0 + t * dirs[0, p]
+        py = c1 + t * dirs[1, p]
+        pz = c2 + t * dirs[2, p]
         if f < 2:
             u, v = pz, py
         elif f < 4:
@@ -239,25 +245,73 @@ def _shade(
         for c in range(3):
             val = inst_color[n, c] * k
             rgb[p, c] = np.uint8(255.0 if val > 255.0 else val)
+        # Labels in the same loop: without this store LLVM vectorises the loop into slower code.
         semantic[p] = inst_label[n]
 
 
-def shade(
-    cam: np.ndarray,
-    dirs: np.ndarray,
-    depth: np.ndarray,
-    inst: np.ndarray,
-    face: np.ndarray,
+@njit(cache=True, fastmath=True)
+def render_views(
+    cams: np.ndarray,
+    slots: np.ndarray,
+    tables: np.ndarray,
+    rotations: np.ndarray,
+    focal: float,
+    width: int,
+    bounds: np.ndarray,
+    ceiling: float,
+    boxes: np.ndarray,
+    box_inst: np.ndarray,
+    others: np.ndarray,
+    others_inst: np.ndarray,
+    skip: np.ndarray,
     inst_color: np.ndarray,
     inst_texture: np.ndarray,
     inst_label: np.ndarray,
-    rgb: np.ndarray,
+    tiles: np.ndarray,
+    face_light: np.ndarray,
+    depth: np.ndarray,
+    inst: np.ndarray,
     semantic: np.ndarray,
+    rgb: np.ndarray,
 ) -> None:
-    """Fill ``rgb`` ``(P, 3)`` uint8 and ``semantic`` ``(P,)`` from the flat cast buffers.
+    """Draw ``V`` views: shell, scene boxes ``(B, 6)``, then the bodies ``others`` ``(A, 6)`` but ``skip[v]``.
 
-    Colour = instance colour x texture x Lambert shading by face orientation x a mild
-    fall-off with distance, so one category looks different across instances, faces,
-    textures and distances.
+    ``cams`` ``(V, 3)``; view ``v`` looks along orientation ``slots[v]``: ``tables[slots[v]]``
+    ``(2, 3, P)`` holds its ray directions and their inverses, ``rotations[slots[v]]`` its
+    rotation. Fills ``depth``, ``inst`` and ``semantic`` ``(V, P)``, and ``rgb`` ``(V, P, 3)``
+    unless it has no views (colour not requested).
     """
-    _shade(cam, dirs, depth, inst, face, inst_color, inst_texture, inst_label, _TILES, _FACE_LIGHT, rgb, semantic)
+    P = depth.shape[1]
+    face = np.empty(P, dtype=np.int8)
+    corners = np.empty((8, 3))
+    for v in range(cams.shape[0]):
+        cam, rotation = cams[v], rotations[slots[v]]
+        dirs, inv_dirs = tables[slots[v], 0], tables[slots[v], 1]
+        d, n = depth[v], inst[v]
+        _cast_shell(cam[0], cam[1], cam[2], dirs, bounds, ceiling, d, n, face)
+        for b in range(boxes.shape[0]):
+            _cast_box(cam, rotation, focal, width, inv_dirs, boxes[b], box_inst[b], d, n, face, corners)
+        for b in range(others.shape[0]):
+            if b != skip[v]:
+                _cast_box(cam, rotation, focal, width, inv_dirs, others[b], others_inst[b], d, n, face, corners)
+        if v < rgb.shape[0]:
+            _shade(
+                cam[0],
+                cam[1],
+                cam[2],
+                dirs,
+                d,
+                n,
+                face,
+                inst_color,
+                inst_texture,
+                inst_label,
+                tiles,
+                face_light,
+                rgb[v],
+                semantic[v],
+            )
+        else:
+            s = semantic[v]
+            for p in range(P):
+                s[p] = inst_label[n[p]]

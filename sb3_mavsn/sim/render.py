@@ -14,6 +14,7 @@ hit), exact up to float32 rounding.
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
 
@@ -96,6 +97,46 @@ def direction_table(
     return dirs, inv, rotation
 
 
+class _RayTables:
+    """Ray tables of every orientation drawn so far at one image size, stacked for the kernel.
+
+    ``tables[k]`` is ``(2, 3, H*W)``: orientation ``k``'s ray directions and their inverses
+    from :func:`direction_table`, one component per row (the layout the kernels vectorise).
+    """
+
+    MAX_SLOTS = 64
+    """Orientations kept before the stack starts over (agents use 16)."""
+
+    def __init__(self, width: int, height: int) -> None:
+        self.width, self.height = width, height
+        self.slots: dict[tuple[float, float], int] = {}
+        self.tables = np.empty((0, 2, 3, width * height))
+        self.rotations = np.empty((0, 3, 3))
+
+    def slot(self, yaw_deg: float, horizon_deg: float) -> int:
+        """Index of an orientation in :attr:`tables`, adding it on first use."""
+        key = (yaw_deg, horizon_deg)
+        found = self.slots.get(key)
+        if found is not None:
+            return found
+        if len(self.slots) >= self.MAX_SLOTS:
+            self.__init__(self.width, self.height)
+        dirs, inv, rotation = direction_table(self.width, self.height, yaw_deg, horizon_deg)
+        self.tables = np.concatenate([self.tables, np.stack([dirs.T, inv.T])[None]])
+        self.rotations = np.concatenate([self.rotations, rotation[None]])
+        self.slots[key] = len(self.slots)
+        return self.slots[key]
+
+
+@lru_cache(maxsize=8)
+def _ray_tables(width: int, height: int) -> _RayTables:
+    """The shared :class:`_RayTables` of one image size."""
+    return _RayTables(width, height)
+
+
+_NO_BODIES = np.empty((0, 6), dtype=np.float64)
+
+
 class Renderer:
     """Draws egocentric views of one scene for up to :data:`MAX_AGENTS` agents.
 
@@ -111,7 +152,7 @@ class Renderer:
         self.scene = scene
         self.width, self.height = int(width), int(height)
         _, self.focal = pixel_directions(self.width, self.height)
-        self._face = np.empty(self.height * self.width, dtype=np.int8)
+        self._rays = _ray_tables(self.width, self.height)
         self._bounds = np.array(scene.bounds, dtype=np.float64)
         n_walls = len(scene.walls)
         self._first_object = 3 + n_walls
@@ -145,17 +186,14 @@ class Renderer:
 
     def agent_boxes(self, positions: np.ndarray, skip: int) -> tuple[np.ndarray, np.ndarray]:
         """Body boxes and instance ids of the agents at ``positions`` ``(N, 2)``, without agent ``skip``."""
-        keep = [a for a in range(len(positions)) if a != skip]
+        keep = np.array([a for a in range(len(positions)) if a != skip], dtype=np.int64)
         r = AGENT_BODY_HALF_WIDTH
         top = self.scene.camera_height + 0.05
-        boxes = np.array(
-            [
-                (positions[a, 0] - r, 0.0, positions[a, 1] - r, positions[a, 0] + r, top, positions[a, 1] + r)
-                for a in keep
-            ],
-            dtype=np.float64,
-        ).reshape(-1, 6)
-        return boxes, np.array([self.agent_instance(a) for a in keep], dtype=np.int32)
+        boxes = np.empty((len(keep), 6), dtype=np.float64)
+        x, z = np.asarray(positions, dtype=np.float64)[keep].reshape(-1, 2).T
+        boxes[:, 0], boxes[:, 1], boxes[:, 2] = x - r, 0.0, z - r
+        boxes[:, 3], boxes[:, 4], boxes[:, 5] = x + r, top, z + r
+        return boxes, (self._first_agent + keep).astype(np.int32)
 
     def render(
         self,
@@ -171,27 +209,74 @@ class Renderer:
         :param others: other agents' bodies from :meth:`agent_boxes`, drawn as boxes.
         :param rgb: also shade the colour image (skip it for visibility checks).
         """
-        cam = np.array([x, self.scene.camera_height, z], dtype=np.float64)
-        dirs, inv, rotation = direction_table(self.width, self.height, float(yaw_deg), float(horizon_deg))
-        H, W = self.height, self.width
-        depth = np.empty(H * W, dtype=np.float32)
-        instance = np.empty(H * W, dtype=np.int32)
-        face = self._face
-        raycast.cast_shell(cam, dirs, self._bounds, self.scene.wall_height, depth, instance, face)
-        raycast.cast_boxes(cam, rotation, self.focal, W, inv, self._boxes, self._box_inst, depth, instance, face)
-        if others is not None and len(others[0]):
-            raycast.cast_boxes(cam, rotation, self.focal, W, inv, others[0], others[1], depth, instance, face)
-        semantic = np.empty(H * W, dtype=np.int16)
-        colour = np.empty((H * W, 3), dtype=np.uint8) if rgb else None
-        if colour is not None:
-            raycast.shade(
-                cam, dirs, depth, instance, face, self._colours, self._textures, self.instance_labels, colour, semantic
-            )
-        else:
-            np.take(self.instance_labels, instance, out=semantic)
-        return View(
-            rgb=None if colour is None else colour.reshape(H, W, 3),
-            depth=depth.reshape(H, W),
-            semantic=semantic.reshape(H, W),
-            instance=instance.reshape(H, W),
+        bodies, ids = (_NO_BODIES, self._box_inst[:0]) if others is None else others
+        return self._draw([(x, z, yaw_deg, horizon_deg)], bodies, ids, [-1], rgb)[0]
+
+    def render_agents(
+        self,
+        positions: np.ndarray,
+        agents: Sequence[int],
+        orientations: Sequence[tuple[float, float]],
+        rgb: bool = True,
+    ) -> list[View]:
+        """Views of ``agents`` in one kernel call, each with every other agent's body drawn.
+
+        :param positions: floor ``(x, z)`` of every agent ``(N, 2)``; agent ``a`` has body
+            instance :meth:`agent_instance` ``(a)``.
+        :param agents: the agents whose views to draw.
+        :param orientations: ``(yaw, horizon)`` in degrees of each of ``agents``.
+        :param rgb: also shade the colour images.
+        """
+        bodies, ids = self.agent_boxes(positions, skip=-1)
+        cameras = [(positions[a][0], positions[a][1], *o) for a, o in zip(agents, orientations, strict=True)]
+        return self._draw(cameras, bodies, ids, agents, rgb)
+
+    def _draw(
+        self,
+        cameras: Sequence[tuple[float, float, float, float]],
+        bodies: np.ndarray,
+        body_ids: np.ndarray,
+        skip: Sequence[int],
+        rgb: bool,
+    ) -> list[View]:
+        """Views of cameras ``(x, z, yaw, horizon)``; view ``v`` draws every body but ``bodies[skip[v]]``."""
+        V, H, W = len(cameras), self.height, self.width
+        cams = np.array([(x, self.scene.camera_height, z) for x, z, _, _ in cameras], dtype=np.float64).reshape(-1, 3)
+        slots = np.array([self._rays.slot(float(yaw), float(hor)) for _, _, yaw, hor in cameras], dtype=np.int64)
+        depth = np.empty((V, H * W), dtype=np.float32)
+        instance = np.empty((V, H * W), dtype=np.int32)
+        semantic = np.empty((V, H * W), dtype=np.int16)
+        colour = np.empty((V if rgb else 0, H * W, 3), dtype=np.uint8)
+        raycast.render_views(
+            cams,
+            slots,
+            self._rays.tables,
+            self._rays.rotations,
+            self.focal,
+            W,
+            self._bounds,
+            self.scene.wall_height,
+            self._boxes,
+            self._box_inst,
+            bodies,
+            body_ids,
+            np.asarray(skip, dtype=np.int64),
+            self._colours,
+            self._textures,
+            self.instance_labels,
+            raycast.TILES,
+            raycast.FACE_LIGHT,
+            depth,
+            instance,
+            semantic,
+            colour,
         )
+        return [
+            View(
+                rgb=colour[v].reshape(H, W, 3) if rgb else None,
+                depth=depth[v].reshape(H, W),
+                semantic=semantic[v].reshape(H, W),
+                instance=instance[v].reshape(H, W),
+            )
+            for v in range(V)
+        ]
