@@ -206,23 +206,24 @@ def _shade(
     inst: np.ndarray,
     face: np.ndarray,
     inst_color: np.ndarray,
-    inst_texture: np.ndarray,
+    inst_texel: np.ndarray,
     inst_label: np.ndarray,
     tiles: np.ndarray,
     face_light: np.ndarray,
     rgb: np.ndarray,
     semantic: np.ndarray,
+    texel: np.ndarray,
 ) -> None:
     """Fill ``rgb`` ``(P, 3)`` uint8 and ``semantic`` ``(P,)`` from the cast buffers and the ``(3, P)`` ray table.
 
     Colour = instance colour x texture x Lambert shading by face orientation x a mild
     fall-off with distance, so one category looks different across instances, faces,
-    textures and distances.
+    textures and distances. Two passes (texel of every pixel into the scratch ``texel``
+    ``(P,)``, then colours): LLVM vectorises the first; the one-loop form ran 1.6x slower.
+    ``inst_texel[n]`` is the offset of instance ``n``'s texture in the flattened ``tiles``.
     """
     scale = TEXTURE_TILE / TEXTURE_TILE_METRES
     mask = TEXTURE_TILE - 1
-    texels = TEXTURE_TILE * TEXTURE_TILE
-    flat = tiles.ravel()
     for p in range(depth.shape[0]):
         t = depth[p]
         n = inst[p]
@@ -230,22 +231,23 @@ def _shade(
         px = c0 + t * dirs[0, p]
         py = c1 + t * dirs[1, p]
         pz = c2 + t * dirs[2, p]
-        if f < 2:
-            u, v = pz, py
-        elif f < 4:
-            u, v = px, pz
-        else:
-            u, v = px, py
+        # Texture coordinates: (z, y) on x faces, (x, z) on y faces, (x, y) on z faces.
+        u = pz if f < 2 else px
+        v = pz if f < 4 and f >= 2 else py
         # Shift the phase per instance so two instances of a category differ; the offset
         # keeps coordinates positive, so truncation is a floor.
         a = int((u + 64.0 + 0.37 * n) * scale) & mask
         b = int((v + 64.0 + 0.61 * n) * scale) & mask
-        pat = flat[inst_texture[n] * texels + a * TEXTURE_TILE + b]
-        k = face_light[f] * (0.82 + 0.36 * pat) * (1.0 - 0.03 * t if t < 10.0 else 0.7)
+        texel[p] = a * TEXTURE_TILE + b
+    flat = tiles.ravel()
+    for p in range(depth.shape[0]):
+        t = depth[p]
+        n = inst[p]
+        pat = flat[inst_texel[n] + texel[p]]
+        k = face_light[face[p]] * (0.82 + 0.36 * pat) * (1.0 - 0.03 * t if t < 10.0 else 0.7)
         for c in range(3):
             val = inst_color[n, c] * k
             rgb[p, c] = np.uint8(255.0 if val > 255.0 else val)
-        # Labels in the same loop: without this store LLVM vectorises the loop into slower code.
         semantic[p] = inst_label[n]
 
 
@@ -265,7 +267,7 @@ def render_views(
     others_inst: np.ndarray,
     skip: np.ndarray,
     inst_color: np.ndarray,
-    inst_texture: np.ndarray,
+    inst_texel: np.ndarray,
     inst_label: np.ndarray,
     tiles: np.ndarray,
     face_light: np.ndarray,
@@ -283,6 +285,7 @@ def render_views(
     """
     P = depth.shape[1]
     face = np.empty(P, dtype=np.int8)
+    texel = np.empty(P, dtype=np.int32)
     corners = np.empty((8, 3))
     for v in range(cams.shape[0]):
         cam, rotation = cams[v], rotations[slots[v]]
@@ -304,12 +307,13 @@ def render_views(
                 n,
                 face,
                 inst_color,
-                inst_texture,
+                inst_texel,
                 inst_label,
                 tiles,
                 face_light,
                 rgb[v],
                 semantic[v],
+                texel,
             )
         else:
             s = semantic[v]

@@ -169,7 +169,7 @@ class Renderer:
         textures += [obj.texture for obj in scene.objects] + ["plain"] * MAX_AGENTS
         self.instance_labels = np.array(labels, dtype=np.int16)
         self._colours = np.array(colours, dtype=np.float64)
-        self._textures = np.array([TEXTURES.index(t) for t in textures], dtype=np.int64)
+        self._texels = np.array([TEXTURES.index(t) for t in textures], dtype=np.int64) * raycast.TEXTURE_TILE**2
 
     @property
     def num_instances(self) -> int:
@@ -262,7 +262,7 @@ class Renderer:
             body_ids,
             np.asarray(skip, dtype=np.int64),
             self._colours,
-            self._textures,
+            self._texels,
             self.instance_labels,
             raycast.TILES,
             raycast.FACE_LIGHT,
