@@ -49,11 +49,11 @@ def _cast_shell(
         t = tx if dx != 0.0 else _BIG
         f = 1 if dx < 0.0 else 0
         tz = ((z1 if dz > 0.0 else z0) - c2) / (dz if dz != 0.0 else 1.0)
-        nearer = dz != 0.0 and tz < t
+        nearer = (dz != 0.0) & (tz < t)
         t = tz if nearer else t
         f = (4 if dz > 0.0 else 5) if nearer else f
         ty = (-c1 if dy < 0.0 else ceiling - c1) / (dy if dy != 0.0 else 1.0)
-        nearer = dy != 0.0 and ty < t
+        nearer = (dy != 0.0) & (ty < t)
         depth[p] = ty if nearer else t
         inst[p] = (0 if dy < 0.0 else 1) if nearer else 2
         face[p] = (3 if dy < 0.0 else 2) if nearer else f
@@ -142,8 +142,13 @@ def _cast_box(
     ay0, ay1 = box[1] - cam[1], box[4] - cam[1]
     az0, az1 = box[2] - cam[2], box[5] - cam[2]
     for i in range(i0, i1 + 1):
-        for p in range(i * width + j0, i * width + j1 + 1):
-            ix, iy, iz = inv_dirs[0, p], inv_dirs[1, p], inv_dirs[2, p]
+        # One row's pixels as slices indexed from 0, and straight-line code (selects, no
+        # short-circuit `and`, unconditional stores): in this form LLVM vectorises the loop.
+        row = slice(i * width + j0, i * width + j1 + 1)
+        inv_x, inv_y, inv_z = inv_dirs[0, row], inv_dirs[1, row], inv_dirs[2, row]
+        row_depth, row_inst, row_face = depth[row], inst[row], face[row]
+        for q in range(row_depth.shape[0]):
+            ix, iy, iz = inv_x[q], inv_y[q], inv_z[q]
             ta, tb = ax0 * ix, ax1 * ix
             tmin, tmax, f = min(ta, tb), max(ta, tb), (0 if ix > 0 else 1)
             ta, tb = ay0 * iy, ay1 * iy
@@ -156,10 +161,11 @@ def _cast_box(
             f = (4 if iz > 0 else 5) if lo > tmin else f
             tmin = lo if lo > tmin else tmin
             tmax = min(tmax, hi)
-            if tmin <= tmax and tmin >= NEAR and tmin < depth[p]:
-                depth[p] = tmin
-                inst[p] = ident
-                face[p] = f
+            old = row_depth[q]
+            hit = (tmin <= tmax) & (tmin >= NEAR) & (tmin < old)
+            row_depth[q] = tmin if hit else old
+            row_inst[q] = ident if hit else row_inst[q]
+            row_face[q] = f if hit else row_face[q]
 
 
 TEXTURE_TILE = 128
@@ -233,7 +239,7 @@ def _shade(
         pz = c2 + t * dirs[2, p]
         # Texture coordinates: (z, y) on x faces, (x, z) on y faces, (x, y) on z faces.
         u = pz if f < 2 else px
-        v = pz if f < 4 and f >= 2 else py
+        v = pz if (f < 4) & (f >= 2) else py
         # Shift the phase per instance so two instances of a category differ; the offset
         # keeps coordinates positive, so truncation is a floor.
         a = int((u + 64.0 + 0.37 * n) * scale) & mask
