@@ -5,6 +5,8 @@ Benchmarks run on one core (the process pins itself to a single CPU where the OS
 after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
 
 - ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
+- ``miniworld``: MiniWorld-OneRoom's RGB-only 128x128 steps/s and ``sim``'s rooms figure in
+  the same run on the same core, with their ratio (needs ``pip install miniworld``).
 - ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
   nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents: oracle and learned segmentation
@@ -28,6 +30,18 @@ def _sim() -> dict:
     from sb3_mavsn.sim.benchmark import sim_benchmark
 
     return sim_benchmark()
+
+
+def _miniworld() -> dict:
+    from sb3_mavsn.sim.benchmark import agent_steps_per_second, miniworld_steps_per_second
+
+    miniworld = miniworld_steps_per_second()
+    rooms = agent_steps_per_second("rooms")
+    return {
+        "miniworld_steps_per_s": round(miniworld, 1),
+        "rooms_agent_steps_per_s": round(rooms, 1),
+        "rooms_over_miniworld": round(rooms / miniworld, 2),
+    }
 
 
 def _perception() -> dict:
@@ -68,7 +82,13 @@ def _train() -> dict:
     }
 
 
-BENCHMARKS: dict[str, Callable[[], dict]] = {"sim": _sim, "perception": _perception, "env": _env, "train": _train}
+BENCHMARKS: dict[str, Callable[[], dict]] = {
+    "sim": _sim,
+    "miniworld": _miniworld,
+    "perception": _perception,
+    "env": _env,
+    "train": _train,
+}
 ALL_CORES = {"train"}
 """Benchmarks measured on every core (the issue asks for PPO on 2 cores)."""
 

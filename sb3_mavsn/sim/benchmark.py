@@ -3,10 +3,15 @@
 Each measured step applies one random action per agent (MoveAhead, turns, looks or Found,
 uniformly) and then renders every agent's RGB, depth, semantic and instance images, which
 is what an environment does per primitive step. JIT compilation is done before timing.
+
+The yardstick is MiniWorld-OneRoom's RGB-only 128x128 steps on the same core
+(:func:`miniworld_steps_per_second`; needs the optional ``miniworld`` package, rendered
+headless through Mesa's EGL).
 """
 
 from __future__ import annotations
 
+import os
 import time
 
 import numpy as np
@@ -53,3 +58,30 @@ def sim_benchmark(resolution: int = 128, num_agents: int = 3) -> dict[str, float
         "num_agents": num_agents,
         "resolution": resolution,
     }
+
+
+def miniworld_steps_per_second(steps: int = 3000, resolution: int = 128, seed: int = 0) -> float:
+    """Random-action steps/s of ``MiniWorld-OneRoom-v0`` with ``resolution`` x ``resolution`` RGB observations.
+
+    :raises ModuleNotFoundError: when ``miniworld`` is not installed (``pip install miniworld``).
+    """
+    os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
+    import pyglet
+
+    pyglet.options["headless"] = True  # before anything imports pyglet.gl: no X display here
+    import gymnasium as gym
+    import miniworld  # noqa: F401  (registers the environments)
+
+    env = gym.make("MiniWorld-OneRoom-v0", obs_width=resolution, obs_height=resolution)
+    env.reset(seed=seed)
+    actions = np.random.default_rng(seed).integers(0, env.action_space.n, size=steps + 100)
+    start = 0.0
+    for i, action in enumerate(actions):
+        if i == 100:  # after warm-up
+            start = time.perf_counter()
+        _, _, terminated, truncated, _ = env.step(int(action))
+        if terminated or truncated:
+            env.reset()
+    elapsed = time.perf_counter() - start
+    env.close()
+    return steps / elapsed

@@ -115,6 +115,7 @@ class Simulator:
         self.done = [False] * self.num_agents
         self.steps = [0] * self.num_agents
         self._views: list[View | None] = [None] * self.num_agents
+        self._xz = np.empty((0, 2))
 
     # ----------------------------------------------------------------- state
     def reset(self, poses: Sequence[Pose], targets: Sequence[str]) -> None:
@@ -146,7 +147,7 @@ class Simulator:
         missing = [t for t in targets if t not in present]
         if missing or not targets:
             raise ValueError(f"targets {list(targets)!r}: {missing or 'none given'} not present in {self.scene.name}")
-        self._poses = chosen
+        self._set_poses(chosen)
         self._targets = tuple(targets)
         self._target_instances = {
             t: [
@@ -183,9 +184,14 @@ class Simulator:
 
     def position(self, a: int) -> tuple[float, float]:
         """World ``(x, z)`` of agent ``a``."""
-        p = self._pose(a)
-        x, z = grid_to_world(self.scene.bounds, p.gx, p.gz)
-        return float(x), float(z)
+        self._pose(a)
+        return float(self._xz[a, 0]), float(self._xz[a, 1])
+
+    def _set_poses(self, poses: list[Pose]) -> None:
+        """Set the poses and the world ``(x, z)`` of every agent that the renderer reads."""
+        self._poses = poses
+        gx, gz = zip(*((p.gx, p.gz) for p in poses), strict=True)
+        self._xz = np.stack(grid_to_world(self.scene.bounds, np.array(gx), np.array(gz)), axis=1).astype(np.float64)
 
     def _pose(self, a: int) -> Pose:
         if not isinstance(a, int | np.integer) or not 0 <= a < self.num_agents:
@@ -201,23 +207,28 @@ class Simulator:
         The arrays are read-only: the simulator keeps the view (Found is judged on it) until
         an agent moves, so callers that want to modify them copy first.
         """
-        p = self._pose(a)
-        cached = self._views[a]
-        if cached is not None and (cached.rgb is not None or not rgb):
-            return cached
-        x, z = self.position(a)
-        positions = np.array([self.position(b) for b in range(self.num_agents)], dtype=np.float64)
-        others = self.renderer.agent_boxes(positions, skip=a)
-        view = self.renderer.render(x, z, p.yaw, p.horizon, others=others, rgb=rgb)
-        for array in (view.rgb, view.depth, view.semantic, view.instance):
-            if array is not None:
-                array.setflags(write=False)
-        self._views[a] = view
-        return view
+        self._pose(a)
+        self._render([a], rgb)
+        return self._views[a]
 
     def observe(self, rgb: bool = True) -> list[View]:
-        """Views of all agents (read-only, see :meth:`view`)."""
-        return [self.view(a, rgb) for a in range(self.num_agents)]
+        """Views of all agents (read-only, see :meth:`view`), the missing ones drawn in one renderer call."""
+        self._render(range(self.num_agents), rgb)
+        return list(self._views)
+
+    def _render(self, agents: Sequence[int], rgb: bool) -> None:
+        """Draw and keep the views of ``agents`` that are not kept yet (or lack colour that ``rgb`` asks for)."""
+        if not self._poses:
+            raise RuntimeError("call reset() before using the simulator")
+        stale = [a for a in agents if self._views[a] is None or (rgb and self._views[a].rgb is None)]
+        if not stale:
+            return
+        orientations = [(self._poses[a].yaw, self._poses[a].horizon) for a in stale]
+        for a, view in zip(stale, self.renderer.render_agents(self._xz, stale, orientations, rgb), strict=True):
+            for array in (view.rgb, view.depth, view.semantic, view.instance):
+                if array is not None:
+                    array.setflags(write=False)
+            self._views[a] = view
 
     def visible_targets(self, a: int) -> tuple[str, ...]:
         """Targets not found yet that a Found by agent ``a`` would find now (ground truth)."""
@@ -294,5 +305,5 @@ class Simulator:
                     success[a] = True
         if new_poses != self._poses:
             self._views = [None] * self.num_agents
-        self._poses = new_poses
+            self._set_poses(new_poses)
         return StepResult(success=tuple(success), found=tuple(found))
