@@ -231,15 +231,19 @@ class Simulator:
             self._views[a] = view
 
     def visible_targets(self, a: int) -> tuple[str, ...]:
-        """Targets not found yet that a Found by agent ``a`` would find now (ground truth)."""
-        counts = np.bincount(self.view(a, rgb=False).instance.ravel(), minlength=self.renderer.num_instances)
+        """Targets not found yet that a Found by agent ``a`` would find now (ground truth).
+
+        Pixels are counted only for instances near enough (cheap first), one instance at a time.
+        """
+        instance = self.view(a, rgb=False).instance
         x, z = self.position(a)
         hits = []
         for target in self._targets:
             if target in self.found_by:
                 continue
             for ident, rect in self._target_instances[target]:
-                if counts[ident] >= self.min_pixels and footprint_distance(x, z, rect) < FOUND_DISTANCE:
+                near = footprint_distance(x, z, rect) < FOUND_DISTANCE
+                if near and np.count_nonzero(instance == ident) >= self.min_pixels:
                     hits.append(target)
                     break
         return tuple(hits)
