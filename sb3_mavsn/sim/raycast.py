@@ -129,15 +129,14 @@ def _cast_box(
     inst: np.ndarray,
     face: np.ndarray,
     corners: np.ndarray,
-) -> None:
+) -> tuple[int, int, int, int]:
     """Draw one box into the z-buffer ``depth`` ``(P,)`` with its instance id and faces.
 
     ``inv_dirs`` ``(3, P)`` holds ``1 / direction`` per pixel (a huge value for a zero component).
+    Returns the screen rectangle that was tested (see :func:`_screen_rect`).
     """
     height = depth.shape[0] // width
     i0, i1, j0, j1 = _screen_rect(cam, rotation, focal, width, height, box, corners)
-    if i0 > i1:
-        return
     ax0, ax1 = box[0] - cam[0], box[3] - cam[0]
     ay0, ay1 = box[1] - cam[1], box[4] - cam[1]
     az0, az1 = box[2] - cam[2], box[5] - cam[2]
@@ -166,6 +165,7 @@ def _cast_box(
             row_depth[q] = tmin if hit else old
             row_inst[q] = ident if hit else row_inst[q]
             row_face[q] = f if hit else row_face[q]
+    return i0, i1, j0, j1
 
 
 TEXTURE_TILE = 128
@@ -207,7 +207,9 @@ def _shade(
     c0: float,
     c1: float,
     c2: float,
-    dirs: np.ndarray,
+    dx: np.ndarray,
+    dy: np.ndarray,
+    dz: np.ndarray,
     depth: np.ndarray,
     inst: np.ndarray,
     face: np.ndarray,
@@ -220,7 +222,7 @@ def _shade(
     semantic: np.ndarray,
     texel: np.ndarray,
 ) -> None:
-    """Fill ``rgb`` ``(P, 3)`` uint8 and ``semantic`` ``(P,)`` from the cast buffers and the ``(3, P)`` ray table.
+    """Fill ``rgb`` ``(P, 3)`` uint8 and ``semantic`` ``(P,)`` from the cast buffers and the rays ``(dx, dy, dz)``.
 
     Colour = instance colour x texture x Lambert shading by face orientation x a mild
     fall-off with distance, so one category looks different across instances, faces,
@@ -234,9 +236,9 @@ def _shade(
         t = depth[p]
         n = inst[p]
         f = face[p]
-        px = c0 + t * dirs[0, p]
-        py = c1 + t * dirs[1, p]
-        pz = c2 + t * dirs[2, p]
+        px = c0 + t * dx[p]
+        py = c1 + t * dy[p]
+        pz = c2 + t * dz[p]
         # Texture coordinates: (z, y) on x faces, (x, z) on y faces, (x, y) on z faces.
         u = pz if f < 2 else px
         v = pz if (f < 4) & (f >= 2) else py
@@ -277,51 +279,136 @@ def render_views(
     inst_label: np.ndarray,
     tiles: np.ndarray,
     face_light: np.ndarray,
+    bases: np.ndarray,
+    fresh: np.ndarray,
+    base_has_rgb: np.ndarray,
+    base_depth: np.ndarray,
+    base_inst: np.ndarray,
+    base_face: np.ndarray,
+    base_semantic: np.ndarray,
+    base_rgb: np.ndarray,
+    in_place: bool,
+    want_rgb: bool,
     depth: np.ndarray,
     inst: np.ndarray,
+    face: np.ndarray,
     semantic: np.ndarray,
     rgb: np.ndarray,
 ) -> None:
-    """Draw ``V`` views: shell, scene boxes ``(B, 6)``, then the bodies ``others`` ``(A, 6)`` but ``skip[v]``.
+    """Draw ``V`` views: shell and scene boxes (the *base*), then the bodies ``others`` ``(A, 6)`` but ``skip[v]``.
 
     ``cams`` ``(V, 3)``; view ``v`` looks along orientation ``slots[v]``: ``tables[slots[v]]``
     ``(2, 3, P)`` holds its ray directions and their inverses, ``rotations[slots[v]]`` its
-    rotation. Fills ``depth``, ``inst`` and ``semantic`` ``(V, P)``, and ``rgb`` ``(V, P, 3)``
-    unless it has no views (colour not requested).
+    rotation. With ``in_place`` the ``base_*`` arrays *are* the outputs (``bases[v] == v``,
+    all fresh): each view is cast, bodies included, then shaded or labelled.
+
+    Otherwise bases (shell and scene boxes, no bodies) live in ``base_*[bases[v]]``
+    ``(S, P)``: drawn there when ``fresh[v]``, else reused, and shaded once colour is wanted
+    (``base_has_rgb`` records it). Each base is copied to ``depth``, ``inst``, ``face``,
+    ``semantic`` ``(V, P)`` and ``rgb`` ``(V, P, 3)``, the bodies are drawn on top and the
+    pixels they won are shaded again. Shading is a per-pixel function of the cast buffers,
+    so the outputs equal those of the in-place order.
     """
     P = depth.shape[1]
-    face = np.empty(P, dtype=np.int8)
     texel = np.empty(P, dtype=np.int32)
     corners = np.empty((8, 3))
     for v in range(cams.shape[0]):
         cam, rotation = cams[v], rotations[slots[v]]
         dirs, inv_dirs = tables[slots[v], 0], tables[slots[v], 1]
-        d, n = depth[v], inst[v]
-        _cast_shell(cam[0], cam[1], cam[2], dirs, bounds, ceiling, d, n, face)
-        for b in range(boxes.shape[0]):
-            _cast_box(cam, rotation, focal, width, inv_dirs, boxes[b], box_inst[b], d, n, face, corners)
-        for b in range(others.shape[0]):
-            if b != skip[v]:
-                _cast_box(cam, rotation, focal, width, inv_dirs, others[b], others_inst[b], d, n, face, corners)
-        if v < rgb.shape[0]:
+        dx, dy, dz = dirs[0], dirs[1], dirs[2]
+        b = bases[v]
+        d, n, f, s = base_depth[b], base_inst[b], base_face[b], base_semantic[b]
+        if fresh[v]:
+            _cast_shell(cam[0], cam[1], cam[2], dirs, bounds, ceiling, d, n, f)
+            for k in range(boxes.shape[0]):
+                _cast_box(cam, rotation, focal, width, inv_dirs, boxes[k], box_inst[k], d, n, f, corners)
+            if in_place:
+                for k in range(others.shape[0]):
+                    if k != skip[v]:
+                        _cast_box(cam, rotation, focal, width, inv_dirs, others[k], others_inst[k], d, n, f, corners)
+            if not want_rgb:
+                _label(n, inst_label, s)
+            base_has_rgb[b] = False
+        if want_rgb and not base_has_rgb[b]:
             _shade(
                 cam[0],
                 cam[1],
                 cam[2],
-                dirs,
+                dx,
+                dy,
+                dz,
                 d,
                 n,
-                face,
+                f,
                 inst_color,
                 inst_texel,
                 inst_label,
                 tiles,
                 face_light,
-                rgb[v],
-                semantic[v],
+                base_rgb[b],
+                s,
                 texel,
             )
-        else:
-            s = semantic[v]
-            for p in range(P):
-                s[p] = inst_label[n[p]]
+            base_has_rgb[b] = True
+        if in_place:
+            continue
+        _copy(depth[v], d)
+        _copy(inst[v], n)
+        _copy(face[v], f)
+        _copy(semantic[v], s)
+        if want_rgb:
+            _copy(rgb[v].reshape(-1), base_rgb[b].reshape(-1))
+        d, n, f, s = depth[v], inst[v], face[v], semantic[v]
+        for k in range(others.shape[0]):
+            if k == skip[v]:
+                continue
+            i0, i1, j0, j1 = _cast_box(
+                cam, rotation, focal, width, inv_dirs, others[k], others_inst[k], d, n, f, corners
+            )
+            for i in range(i0, i1 + 1):
+                # Draw again the pixels of this row that show the body: from its first to its last.
+                row = n[i * width + j0 : i * width + j1 + 1]
+                first, last = P, -1
+                for q in range(row.shape[0]):
+                    mine = row[q] == others_inst[k]
+                    first = min(first, q if mine else P)
+                    last = max(last, q if mine else -1)
+                if last < 0:
+                    continue
+                lo, hi = i * width + j0 + first, i * width + j0 + last + 1
+                if want_rgb:
+                    _shade(
+                        cam[0],
+                        cam[1],
+                        cam[2],
+                        dx[lo:hi],
+                        dy[lo:hi],
+                        dz[lo:hi],
+                        d[lo:hi],
+                        n[lo:hi],
+                        f[lo:hi],
+                        inst_color,
+                        inst_texel,
+                        inst_label,
+                        tiles,
+                        face_light,
+                        rgb[v, lo:hi],
+                        s[lo:hi],
+                        texel,
+                    )
+                else:
+                    _label(n[lo:hi], inst_label, s[lo:hi])
+
+
+@njit(cache=True)
+def _label(inst: np.ndarray, inst_label: np.ndarray, semantic: np.ndarray) -> None:
+    """Semantic label of every pixel from its instance id."""
+    for p in range(inst.shape[0]):
+        semantic[p] = inst_label[inst[p]]
+
+
+@njit(cache=True)
+def _copy(dst: np.ndarray, src: np.ndarray) -> None:
+    """``dst[:] = src`` for 1-D arrays as a plain loop (numba's slice assignment is several times slower)."""
+    for p in range(dst.shape[0]):
+        dst[p] = src[p]

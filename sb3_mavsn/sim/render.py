@@ -14,6 +14,7 @@ hit), exact up to float32 rounding.
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import lru_cache
@@ -143,14 +144,23 @@ class Renderer:
     :param scene: the scene to draw.
     :param width: image width in pixels.
     :param height: image height in pixels.
+    :param view_cache: how many *bases* to keep: the shell and scene boxes of one camera
+        pose (everything but the agents' bodies), shaded once colour was asked for. A pose
+        drawn again (an agent that turned back, or stayed while another moved) then costs
+        a copy and the bodies. About 14 bytes a pixel each (224 KB at 128x128); 0 keeps none.
     """
 
-    def __init__(self, scene: Scene, width: int = 128, height: int = 128) -> None:
+    def __init__(self, scene: Scene, width: int = 128, height: int = 128, view_cache: int = 0) -> None:
         for name, value in (("width", width), ("height", height)):
             if not isinstance(value, int | np.integer) or not 8 <= value <= 2048:
                 raise ValueError(f"{name} is {value!r}; expected an integer number of pixels in 8..2048")
+        if isinstance(view_cache, bool) or not isinstance(view_cache, int | np.integer) or view_cache < 0:
+            raise ValueError(f"view_cache is {view_cache!r}; expected a non-negative integer")
         self.scene = scene
         self.width, self.height = int(width), int(height)
+        self.view_cache = int(view_cache)
+        self._base_slots: OrderedDict[tuple[float, float, float, float], int] = OrderedDict()
+        self._bases: tuple[np.ndarray, ...] = ()
         _, self.focal = pixel_directions(self.width, self.height)
         self._rays = _ray_tables(self.width, self.height)
         self._bounds = np.array(scene.bounds, dtype=np.float64)
@@ -245,8 +255,15 @@ class Renderer:
         slots = np.array([self._rays.slot(float(yaw), float(hor)) for _, _, yaw, hor in cameras], dtype=np.int64)
         depth = np.empty((V, H * W), dtype=np.float32)
         instance = np.empty((V, H * W), dtype=np.int32)
+        face = np.empty((V, H * W), dtype=np.int8)
         semantic = np.empty((V, H * W), dtype=np.int16)
         colour = np.empty((V if rgb else 0, H * W, 3), dtype=np.uint8)
+        if self.view_cache:
+            bases, fresh = self._find_bases(cameras)
+            pool = self._bases
+        else:
+            bases, fresh = np.arange(V), np.ones(V, dtype=np.bool_)
+            pool = (np.zeros(V, dtype=np.bool_), depth, instance, face, semantic, colour)
         raycast.render_views(
             cams,
             slots,
@@ -266,8 +283,14 @@ class Renderer:
             self.instance_labels,
             raycast.TILES,
             raycast.FACE_LIGHT,
+            bases,
+            fresh,
+            *pool,
+            not self.view_cache,
+            rgb,
             depth,
             instance,
+            face,
             semantic,
             colour,
         )
@@ -280,3 +303,32 @@ class Renderer:
             )
             for v in range(V)
         ]
+
+    def _find_bases(self, cameras: Sequence[tuple[float, float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
+        """Base slot of each camera and whether it must be drawn (least recently used slots are reused)."""
+        if not self._bases:
+            S, P = self.view_cache, self.height * self.width
+            self._bases = (
+                np.zeros(S, dtype=np.bool_),
+                np.empty((S, P), dtype=np.float32),
+                np.empty((S, P), dtype=np.int32),
+                np.empty((S, P), dtype=np.int8),
+                np.empty((S, P), dtype=np.int16),
+                np.empty((S, P, 3), dtype=np.uint8),
+            )
+        bases = np.empty(len(cameras), dtype=np.int64)
+        fresh = np.zeros(len(cameras), dtype=np.bool_)
+        for v, (x, z, yaw, horizon) in enumerate(cameras):
+            key = (float(x), float(z), float(yaw), float(horizon))
+            slot = self._base_slots.get(key)
+            if slot is None:
+                fresh[v] = True
+                if len(self._base_slots) < self.view_cache:
+                    slot = len(self._base_slots)
+                else:
+                    _, slot = self._base_slots.popitem(last=False)
+                self._base_slots[key] = slot
+            else:
+                self._base_slots.move_to_end(key)
+            bases[v] = slot
+        return bases, fresh

@@ -38,6 +38,9 @@ FOUND_DISTANCE = 1.0
 FOUND_MIN_PIXELS_AT_128 = 10
 """Visible pixels a target needs at 128x128 for Found; scaled by image area at other sizes."""
 HORIZON_STEP = 30
+VIEW_CACHE = 32
+"""Camera poses whose body-less view a simulator keeps (:class:`Renderer`'s ``view_cache``):
+agents turn and look in place, and a view drawn again then costs a copy and the bodies."""
 
 
 class Action(IntEnum):
@@ -94,9 +97,12 @@ class Simulator:
     :param num_agents: number of agents, 1 .. 5.
     :param width: image width of every view.
     :param height: image height of every view.
+    :param view_cache: camera poses whose body-less views to keep (see :data:`VIEW_CACHE`).
     """
 
-    def __init__(self, scene: Scene, num_agents: int, width: int = 128, height: int = 128) -> None:
+    def __init__(
+        self, scene: Scene, num_agents: int, width: int = 128, height: int = 128, view_cache: int = VIEW_CACHE
+    ) -> None:
         if (
             isinstance(num_agents, bool)
             or not isinstance(num_agents, int | np.integer)
@@ -105,7 +111,7 @@ class Simulator:
             raise ValueError(f"num_agents is {num_agents!r}; expected an integer in 1..{MAX_AGENTS}")
         self.scene = scene
         self.num_agents = int(num_agents)
-        self.renderer = Renderer(scene, width, height)
+        self.renderer = Renderer(scene, width, height, view_cache)
         self.free = reachable_mask(scene)
         self.min_pixels = found_min_pixels(width, height)
         self._poses: list[Pose] = []

@@ -368,3 +368,35 @@ def test_bad_image_size_raises(empty: Scene, width: object, height: object, name
         Renderer(empty, width, height)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match=rf"{name} is {text};"):
         Simulator(empty, 1, width, height)  # type: ignore[arg-type]
+
+
+def test_kept_views_render_as_fresh_ones() -> None:
+    # A cache of 3 poses for 4 camera poses, so that bases are reused, evicted and drawn
+    # again, with colour asked for and not, and bodies that move while the camera stays.
+    scene = load_scene("rooms", 52)
+    sim = Simulator(scene, 1)
+    gx, gz = np.nonzero(sim.free)
+    points = np.stack(grid_to_world(scene.bounds, gx, gz), axis=1)
+    kept, fresh = Renderer(scene, W, H, view_cache=3), Renderer(scene, W, H)
+    rng = np.random.default_rng(5)
+    cameras = points[rng.choice(len(points), size=2, replace=False)]
+    reused = with_bodies = 0
+    for _ in range(40):
+        a = int(rng.integers(2))
+        positions = np.array([cameras[a], *points[rng.choice(len(points), size=2)]])
+        orientation = [((0, 0), (90, 30))[int(rng.integers(2))]]
+        rgb = bool(rng.integers(2))
+        reused += (*cameras[a], *orientation[0]) in kept._base_slots
+        got = kept.render_agents(positions, [0], orientation, rgb)[0]
+        want = fresh.render_agents(positions, [0], orientation, rgb)[0]
+        for name in ("depth", "semantic", "instance", *(("rgb",) if rgb else ())):
+            np.testing.assert_array_equal(getattr(got, name), getattr(want, name), err_msg=name)
+        assert (got.rgb is None) == (not rgb)
+        with_bodies += rgb and bool((got.instance >= kept.agent_instance(1)).any())
+    assert reused >= 10 and with_bodies >= 5
+
+
+def test_bad_view_cache_raises(empty: Scene) -> None:
+    for bad in (-1, 2.0, True, "4"):
+        with pytest.raises(ValueError, match="view_cache is"):
+            Renderer(empty, W, H, view_cache=bad)  # type: ignore[arg-type]
