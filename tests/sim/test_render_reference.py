@@ -4,7 +4,7 @@ The expected digests below were computed once with that commit's renderer and pa
 literals: any change of a single pixel, label, instance id or depth bit in the covered views
 fails. They cover both families, every yaw x horizon, other agents in view, 128x128 and an
 odd non-square size, and a short lock-step random walk of three agents through
-:meth:`Simulator.observe`. If the *scenes* change on purpose, :data:`SCENE_DIGESTS` fails
+:meth:`Simulator.observe`, each drawn whole and through the view cache. If the *scenes* change on purpose, :data:`SCENE_DIGESTS` fails
 first and says so: recompute the digests with the reference renderer (``git show 85058ef``).
 """
 
@@ -19,7 +19,7 @@ from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAWS
 from sb3_mavsn.sim.render import View
-from sb3_mavsn.sim.simulator import Action, Pose, Simulator
+from sb3_mavsn.sim.simulator import VIEW_CACHE, Action, Pose, Simulator
 
 SCENES = (("rooms", 3), ("rooms", 52), ("rooms", 117), ("apartments", 8), ("apartments", 66))
 SIZES = ((128, 128), (61, 37))
@@ -52,10 +52,10 @@ def cluster(sim: Simulator, seed: int) -> list[tuple[int, int]]:
     return [(int(gx[n]), int(gz[n])) for n in (first, *others)]
 
 
-def orientation_views(family: str, index: int, width: int, height: int, rgb: bool) -> list[View]:
+def orientation_views(family: str, index: int, width: int, height: int, rgb: bool, view_cache: int) -> list[View]:
     """Agent 0's view at every yaw x horizon from two clusters of three agents."""
     scene = load_scene(family, index)
-    sim = Simulator(scene, 3, width, height)
+    sim = Simulator(scene, 3, width, height, view_cache)
     views = []
     for seed in (0, 1):
         points = cluster(sim, seed)
@@ -67,10 +67,10 @@ def orientation_views(family: str, index: int, width: int, height: int, rgb: boo
     return views
 
 
-def walk_views(family: str, index: int, rgb: bool) -> list[View]:
+def walk_views(family: str, index: int, rgb: bool, view_cache: int) -> list[View]:
     """Every agent's view along 40 seeded random lock-step actions of three agents."""
     scene = load_scene(family, index)
-    sim = Simulator(scene, 3)
+    sim = Simulator(scene, 3, view_cache=view_cache)
     points = cluster(sim, 2)
     sim.reset([Pose(*p, 0) for p in points], [scene.objects[0].category])
     rng = np.random.default_rng(3)
@@ -183,9 +183,11 @@ def test_reference_scenes_are_unchanged(family: str, index: int) -> None:
 @pytest.mark.parametrize(("family", "index"), SCENES)
 def test_every_orientation_renders_as_the_reference(family: str, index: int, size: tuple[int, int]) -> None:
     expected = ORIENTATION_DIGESTS[(family, index, *size)]
-    assert output_digests(orientation_views(family, index, *size, rgb=True)) == expected
+    # Drawn whole (no view cache), and through the cache that the walk below reuses.
+    assert output_digests(orientation_views(family, index, *size, rgb=True, view_cache=0)) == expected
+    assert output_digests(orientation_views(family, index, *size, rgb=True, view_cache=VIEW_CACHE)) == expected
     # Without colour the other three outputs are the same, and colour is not drawn.
-    bare = orientation_views(family, index, *size, rgb=False)
+    bare = orientation_views(family, index, *size, rgb=False, view_cache=0)
     assert all(v.rgb is None for v in bare)
     assert output_digests(bare, OUTPUTS[1:]) == {k: expected[k] for k in OUTPUTS[1:]}
 
@@ -193,6 +195,7 @@ def test_every_orientation_renders_as_the_reference(family: str, index: int, siz
 @pytest.mark.parametrize(("family", "index"), list(WALK_DIGESTS))
 def test_a_random_walk_observes_as_the_reference(family: str, index: int) -> None:
     expected = WALK_DIGESTS[family, index]
-    assert output_digests(walk_views(family, index, rgb=True)) == expected
-    bare = walk_views(family, index, rgb=False)
-    assert output_digests(bare, OUTPUTS[1:]) == {k: expected[k] for k in OUTPUTS[1:]}
+    for view_cache in (0, VIEW_CACHE):
+        assert output_digests(walk_views(family, index, rgb=True, view_cache=view_cache)) == expected
+        bare = walk_views(family, index, rgb=False, view_cache=view_cache)
+        assert output_digests(bare, OUTPUTS[1:]) == {k: expected[k] for k in OUTPUTS[1:]}
