@@ -4,8 +4,9 @@ The expected digests below were computed once with that commit's renderer and pa
 literals: any change of a single pixel, label, instance id or depth bit in the covered views
 fails. They cover both families, every yaw x horizon, other agents in view, 128x128 and an
 odd non-square size, and a short lock-step random walk of three agents through
-:meth:`Simulator.observe`, each drawn whole and through the view cache. If the *scenes* change on purpose, :data:`SCENE_DIGESTS` fails
-first and says so: recompute the digests with the reference renderer (``git show 85058ef``).
+:meth:`Simulator.observe`, each drawn whole and through the view cache. If the *scenes*
+change on purpose, :data:`SCENE_DIGESTS` fails first and says so: recompute the digests
+with the reference renderer (``git show 85058ef``).
 """
 
 from __future__ import annotations
