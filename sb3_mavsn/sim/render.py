@@ -196,14 +196,14 @@ class Renderer:
 
     def agent_boxes(self, positions: np.ndarray, skip: int) -> tuple[np.ndarray, np.ndarray]:
         """Body boxes and instance ids of the agents at ``positions`` ``(N, 2)``, without agent ``skip``."""
-        keep = np.array([a for a in range(len(positions)) if a != skip], dtype=np.int64)
+        keep = [a for a in range(len(positions)) if a != skip]
         r = AGENT_BODY_HALF_WIDTH
         top = self.scene.camera_height + 0.05
-        boxes = np.empty((len(keep), 6), dtype=np.float64)
-        x, z = np.asarray(positions, dtype=np.float64)[keep].reshape(-1, 2).T
-        boxes[:, 0], boxes[:, 1], boxes[:, 2] = x - r, 0.0, z - r
-        boxes[:, 3], boxes[:, 4], boxes[:, 5] = x + r, top, z + r
-        return boxes, (self._first_agent + keep).astype(np.int32)
+        xz = np.asarray(positions, dtype=np.float64).tolist()  # Python floats: a few times faster here
+        boxes = np.array(
+            [(xz[a][0] - r, 0.0, xz[a][1] - r, xz[a][0] + r, top, xz[a][1] + r) for a in keep], dtype=np.float64
+        ).reshape(-1, 6)
+        return boxes, np.array([self.agent_instance(a) for a in keep], dtype=np.int32)
 
     def render(
         self,

@@ -194,10 +194,12 @@ class Simulator:
         return float(self._xz[a, 0]), float(self._xz[a, 1])
 
     def _set_poses(self, poses: list[Pose]) -> None:
-        """Set the poses and the world ``(x, z)`` of every agent that the renderer reads."""
+        """Set the poses, and the world ``(x, z)`` of every agent (that the renderer reads) when one moved."""
+        points = [(p.gx, p.gz) for p in poses]
+        if points != [(p.gx, p.gz) for p in self._poses]:
+            gx, gz = np.array(points).T
+            self._xz = np.stack(grid_to_world(self.scene.bounds, gx, gz), axis=1).astype(np.float64)
         self._poses = poses
-        gx, gz = zip(*((p.gx, p.gz) for p in poses), strict=True)
-        self._xz = np.stack(grid_to_world(self.scene.bounds, np.array(gx), np.array(gz)), axis=1).astype(np.float64)
 
     def _pose(self, a: int) -> Pose:
         if not isinstance(a, int | np.integer) or not 0 <= a < self.num_agents:
