@@ -40,8 +40,8 @@ from sb3_mavsn.sim.optimal import optimal_steps
 
 PRETRAINED = "pretrained"
 """The ``--model`` name of the shipped policy."""
-PRETRAINED_MODEL = Path(__file__).resolve().parent / "policies" / "weights" / "pretrained_ppo.zip"
-"""The shipped trained policy (written by ``python -m sb3_mavsn.policies.shipping``)."""
+PRETRAINED_MODEL = Path(__file__).resolve().parent / "policies" / "weights" / "pretrained_ppo.pt"
+"""The shipped trained policy, a :mod:`sb3_mavsn.safe_load` policy file (``python -m sb3_mavsn.policies.shipping``)."""
 
 
 @dataclass(frozen=True)
@@ -74,7 +74,7 @@ class PolicyController:
     same cell (the shipped policy: SR 80.0 / SPL 50.2 deterministic, 93.3 / 51.2 sampled, on 60
     known-object rooms test tasks with N = 3).
 
-    :param model: the model, or what :func:`load_model` takes (a ``.zip`` path or ``"pretrained"``).
+    :param model: the model, or what :func:`load_model` takes (a ``.pt`` or ``.zip`` path or ``"pretrained"``).
     :param deterministic: take the most probable action instead.
     """
 
@@ -100,16 +100,23 @@ class PolicyController:
         return int(self._rng.choice(len(probs), p=probs / probs.sum()))
 
 
-def load_model(path: str | os.PathLike[str]) -> object:
-    """Load a PPO or A2C ``.zip`` saved by ``sb3_mavsn.train`` (only load files you trust), on the CPU.
+def load_model(
+    path: str | os.PathLike[str], trust: bool = False, env_id: str = "MAVSN-v0", **options: object
+) -> object:
+    """Load a policy on the CPU: ours (``.pt``) or a PPO/A2C ``.zip`` saved by ``sb3_mavsn.train``.
 
-    ``"pretrained"`` names the policy shipped in the package (:data:`PRETRAINED_MODEL`).
+    ``"pretrained"`` names the policy shipped in the package (:data:`PRETRAINED_MODEL`). Nothing
+    in the file is unpickled (:mod:`sb3_mavsn.safe_load`; a ``.zip`` is read for the spaces of
+    ``env_id`` with ``options``) unless ``trust``: then a ``.zip`` goes to SB3's own loader,
+    which unpickles, and so can run code from, the file.
 
-    :raises ValueError: for a missing file or one that neither algorithm can read.
+    :raises ValueError: for a missing file, one that cannot be read, or one that needs unpickling without ``trust``.
     """
     import zipfile
 
     from stable_baselines3 import A2C, PPO
+
+    from sb3_mavsn.safe_load import load_policy_file, load_sb3_zip
 
     path = os.fspath(path)
     if path == PRETRAINED:
@@ -121,8 +128,13 @@ def load_model(path: str | os.PathLike[str]) -> object:
         path = str(PRETRAINED_MODEL)
     if not os.path.isfile(path):
         raise ValueError(f"model file {path!r} does not exist")
+    if path.endswith(".pt"):
+        return load_policy_file(path)
     if not zipfile.is_zipfile(path):
         raise ValueError(f"model file {path!r} is not an SB3 .zip (corrupted or another format)")
+    if not trust:
+        given = f" with options {options}" if options else ""
+        return load_sb3_zip(path, *env_spaces(env_id, **options), f"{env_id}{given}")
     errors = []
     for algo in (PPO, A2C):
         try:
@@ -130,6 +142,15 @@ def load_model(path: str | os.PathLike[str]) -> object:
         except Exception as exc:
             errors.append(f"{algo.__name__}: {type(exc).__name__}")
     raise ValueError(f"model file {path!r} could not be loaded ({', '.join(errors)})")
+
+
+def env_spaces(env_id: str, **options: object) -> tuple[object, object]:
+    """The observation and action spaces of one agent of ``env_id`` with ``options``."""
+    env = sb3_mavsn.parallel_env(env_id, split="test", **options)
+    agent = env.possible_agents[0]
+    found = env.observation_space(agent), env.action_space(agent)
+    env.close()
+    return found
 
 
 def check_model_fits(model: object, env_id: str, **options: object) -> None:
@@ -140,13 +161,11 @@ def check_model_fits(model: object, env_id: str, **options: object) -> None:
 
     :raises ValueError: when the spaces differ.
     """
-    env = sb3_mavsn.parallel_env(env_id, split="test", **options)
-    agent = env.possible_agents[0]
+    observations, actions = env_spaces(env_id, **options)
     pairs = {
-        "observations": (model.observation_space, env.observation_space(agent)),  # type: ignore[attr-defined]
-        "actions": (model.action_space, env.action_space(agent)),  # type: ignore[attr-defined]
+        "observations": (model.observation_space, observations),  # type: ignore[attr-defined]
+        "actions": (model.action_space, actions),  # type: ignore[attr-defined]
     }
-    env.close()
     for kind, (trained, expected) in pairs.items():
         if trained != expected:
             given = f" with options {options}" if options else ""
@@ -320,9 +339,16 @@ def write_results(folder: str, records: Sequence[EpisodeRecord], summary: dict, 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.evaluate", description=__doc__.splitlines()[0])
-    parser.add_argument("--controller", choices=sorted(CONTROLLERS), default="frontier", help="reference controller")
+    parser.add_argument(
+        "--controller", choices=sorted(CONTROLLERS), default=None, help="reference controller (default frontier)"
+    )
     parser.add_argument(
         "--model", default=None, help=f"a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller"
+    )
+    parser.add_argument(
+        "--trust-model",
+        action="store_true",
+        help="with a --model .zip: load it with SB3's loader, which unpickles it and can run code from it",
     )
     parser.add_argument(
         "--compare", nargs="+", metavar="RESULTS", help="print one table of earlier results (folders or results.json)"
@@ -342,19 +368,23 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.agents:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")
+    if args.model is not None and args.controller is not None:
+        raise ValueError(f"--model {args.model!r} and --controller {args.controller!r} exclude each other; give one")
+    if args.trust_model and args.model is None:
+        raise ValueError("--trust-model applies to --model; no --model was given")
     options = parse_options(args.set)
     if args.model is not None:
-        model = load_model(args.model)
+        model = load_model(args.model, args.trust_model, args.env, **options)
         check_model_fits(model, args.env, **options)
         method = os.path.basename(args.model)
 
         def factory(config: object) -> Controller:
             return PolicyController(model, args.deterministic)
     else:
-        method = args.controller
+        method = args.controller or "frontier"
 
         def factory(config: object) -> Controller:
-            return make_controller(args.controller, config)  # type: ignore[arg-type]
+            return make_controller(method, config)  # type: ignore[arg-type]
 
     records = evaluate(
         args.env,

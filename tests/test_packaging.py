@@ -42,7 +42,7 @@ def test_version_is_exposed_and_typed_marker_ships() -> None:
 def test_every_weights_file_is_package_data() -> None:
     data = _setup_cfg()["options.package_data"]
     files = [p for p in (ROOT / "sb3_mavsn").rglob("weights/*") if p.is_file() and not p.name.startswith(".")]
-    assert {p.suffix for p in files} >= {".pt", ".zip", ".md"}
+    assert {p.suffix for p in files} >= {".pt", ".md"}
     for path in files:
         package_dir = path.parent.parent
         patterns = [p.strip() for p in data.get(".".join(package_dir.relative_to(ROOT).parts), "").split(",")]

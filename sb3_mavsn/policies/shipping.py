@@ -6,13 +6,13 @@ Example::
     python -m sb3_mavsn.policies.shipping --model runs/ppo/checkpoints/model_000020160.zip \\
         --command "python -m sb3_mavsn.train --agents 3 --out runs/ppo" --wall-time 1234 --notes results.md
 
-The PPO/A2C zip is loaded on the CPU and saved without its training-only state: the optimizer
-moments (twice the size of the weights; a fresh optimizer of the same class and learning rate
-takes their place, so ``PPO.load`` and further training still work) and the last rollout's
-observations. Before anything is written the result must load and give the original's weights
-and deterministic actions; then ``pretrained_ppo.zip`` and ``MODEL_CARD.md`` are written
-atomically to ``--out`` (default: the package's ``sb3_mavsn/policies/weights``, which
-``--model pretrained`` of ``sb3_mavsn.evaluate`` loads). The training record (env, agents,
+The PPO/A2C zip is loaded on the CPU with SB3's loader, which unpickles it: ship only your own
+runs. The policy is saved as a :mod:`sb3_mavsn.safe_load` policy file (weights and JSON
+metadata, no pickle; no optimizer state or rollout). Before anything is written the result must
+load with that module and give the original's weights and deterministic actions; then
+``pretrained_ppo.pt`` and ``MODEL_CARD.md`` are written atomically to ``--out`` (default: the
+package's ``sb3_mavsn/policies/weights``, which ``--model pretrained`` of ``sb3_mavsn.evaluate``
+loads). The training record (env, agents,
 options, seed, commands, wall time) comes from the ``run.json`` next to the model, which
 ``sb3_mavsn.train`` writes; without one (a checkpoint, or a run of an older version), give
 ``--command`` (the ``python -m sb3_mavsn.train ...`` line, read with that command's parser) and
@@ -41,6 +41,7 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.evaluate import PRETRAINED, PRETRAINED_MODEL, load_model
+from sb3_mavsn.safe_load import policy_file_bytes, policy_from_payload
 from sb3_mavsn.train import RUN_RECORD, build_parser, read_run_record
 
 CARD = "MODEL_CARD.md"
@@ -60,20 +61,12 @@ _NOT_HYPERPARAMETERS = {
 }
 
 
-def strip_training_state(model: BaseAlgorithm) -> None:
-    """Replace the optimizer by a fresh one (same class, settings and learning rate) and drop the last rollout."""
-    optimizer = model.policy.optimizer
-    settings = {**optimizer.defaults, "lr": optimizer.param_groups[0]["lr"]}
-    model.policy.optimizer = type(optimizer)(model.policy.parameters(), **settings)
-    model._last_obs = model._last_original_obs = model._last_episode_starts = None  # refilled by learn()
-
-
 def check_same_policy(model: BaseAlgorithm, data: bytes) -> None:
-    """Load ``data`` (a saved model) and compare weights and deterministic actions with ``model``.
+    """Load ``data`` (a policy file) as evaluation does and compare weights and deterministic actions with ``model``.
 
     :raises RuntimeError: if they differ (a bug, not bad input).
     """
-    copy = type(model).load(io.BytesIO(data), device="cpu")
+    copy = policy_from_payload(torch.load(io.BytesIO(data), weights_only=True), "the shipped policy")
     ours, theirs = model.policy.state_dict(), copy.policy.state_dict()
     same = ours.keys() == theirs.keys() and all(torch.equal(ours[k], theirs[k]) for k in ours)
     space = model.observation_space
@@ -122,7 +115,6 @@ def model_card(
 ) -> str:
     """``MODEL_CARD.md``: what the shipped file is, how it was trained, its settings and optional results."""
     algo = type(model).__name__
-    optimizer = type(model.policy.optimizer).__name__
     policy = type(model.policy).__name__
     options = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in record["options"].items()) or "none (registered defaults)"
     wall = record["wall_time_s"]
@@ -136,17 +128,17 @@ def model_card(
         ("seed", str(record["seed"])),
         ("wall time", f"{wall:,.0f} s ({wall / 3600:.2f} h)"),
         ("source", f"`{source}`"),
-        ("file size", f"{size_after / 1e6:.2f} MB ({size_before / 1e6:.2f} MB with the optimizer state)"),
+        ("file size", f"{size_after / 1e6:.2f} MB ({size_before / 1e6:.2f} MB as the SB3 zip)"),
         ("versions", f"stable-baselines3 {stable_baselines3.__version__}, torch {torch.__version__}"),
     ]
     lines = [
         f"# Shipped {algo} policy: model card",
         "",
-        f"`{PRETRAINED_MODEL.name}` is a Stable-Baselines3 {algo} model: one `{policy}` shared by every",
-        f"agent. Load it with `python -m sb3_mavsn.evaluate --model {PRETRAINED}`,",
-        f'`sb3_mavsn.evaluate.load_model("{PRETRAINED}")` or `PolicyController("{PRETRAINED}")`. The',
-        f"{optimizer} state was dropped when it was shipped (`python -m sb3_mavsn.policies.shipping`), so",
-        "further training starts with fresh optimizer moments.",
+        f"`{PRETRAINED_MODEL.name}` is the policy of a Stable-Baselines3 {algo} model: one `{policy}` shared",
+        "by every agent, saved without pickle (weights and JSON metadata, `sb3_mavsn.safe_load`) by",
+        "`python -m sb3_mavsn.policies.shipping`; the optimizer state is not shipped. Load it with",
+        f'`python -m sb3_mavsn.evaluate --model {PRETRAINED}`, `sb3_mavsn.evaluate.load_model("{PRETRAINED}")`',
+        f'or `PolicyController("{PRETRAINED}")`.',
         "",
         "## Training",
         "",
@@ -200,7 +192,7 @@ def ship(
     """
     if wall_time is not None and wall_time < 0:
         raise ValueError(f"--wall-time is {wall_time!r}; expected seconds >= 0")
-    model = cast(BaseAlgorithm, load_model(model_path))
+    model = cast(BaseAlgorithm, load_model(model_path, trust=True))
     folder = os.path.dirname(os.path.abspath(model_path))
     record = record_from_command(command, wall_time) if command else read_run_record(folder)
     if record is None:
@@ -209,10 +201,7 @@ def ship(
         record["wall_time_s"] = wall_time
     if record.get("wall_time_s") is None:
         raise ValueError(f"no wall time for {model_path!r}; give --wall-time")
-    strip_training_state(model)
-    buffer = io.BytesIO()
-    model.save(buffer)
-    data = buffer.getvalue()
+    data = policy_file_bytes(model)
     check_same_policy(model, data)
     os.makedirs(out, exist_ok=True)
     target, card = os.path.join(out, PRETRAINED_MODEL.name), os.path.join(out, CARD)

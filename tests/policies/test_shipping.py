@@ -1,4 +1,4 @@
-"""Shipping a trained policy: a smaller file that acts the same, its model card, bad input."""
+"""Shipping a trained policy: a smaller pickle-free file that acts the same, its model card, bad input."""
 
 from __future__ import annotations
 
@@ -9,10 +9,11 @@ from pathlib import Path
 import gymnasium
 import numpy as np
 import pytest
+import torch
 from stable_baselines3 import PPO
 
-import sb3_mavsn
 from sb3_mavsn.cli import run_cli
+from sb3_mavsn.evaluate import load_model
 from sb3_mavsn.policies.shipping import CARD, main, model_card, ship
 from sb3_mavsn.train import train
 
@@ -43,18 +44,17 @@ def _observations(count: int) -> list[dict[str, np.ndarray]]:
     return observations
 
 
-def test_shipped_model_is_smaller_loads_and_acts_the_same(run: Path, tmp_path: Path) -> None:
+def test_shipped_model_is_smaller_loads_without_pickle_and_acts_the_same(run: Path, tmp_path: Path) -> None:
     shipped = ship(str(run / "model.zip"), str(tmp_path))
-    assert shipped["size_after"] < shipped["size_before"] / 2
+    assert shipped["model"].endswith(".pt") and shipped["size_after"] < shipped["size_before"] / 2
     assert Path(shipped["model"]).stat().st_size == shipped["size_after"]
-    original, stripped = PPO.load(run / "model.zip", device="cpu"), PPO.load(shipped["model"], device="cpu")
-    assert stripped.num_timesteps == original.num_timesteps
+    payload = torch.load(shipped["model"], weights_only=True)  # plain tensors and text: nothing to unpickle
+    assert json.loads(payload["metadata"])["policy_class"] == "sb3_mavsn.policies.policy.MAVSNPolicy"
+    original, policy = PPO.load(run / "model.zip", device="cpu"), load_model(shipped["model"])
+    assert json.loads(payload["metadata"])["num_timesteps"] == original.num_timesteps
     for observation in _observations(12):
         expected, _ = original.predict(observation, deterministic=True)
-        assert stripped.predict(observation, deterministic=True)[0] == expected
-    stripped.set_env(sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **OPTIONS))
-    stripped.learn(32, reset_num_timesteps=False)  # the fresh optimizer trains on
-    assert stripped.num_timesteps > original.num_timesteps
+        assert policy.predict(observation, deterministic=True)[0] == expected
 
 
 def test_model_card_lists_command_budget_seed_and_wall_time(run: Path, tmp_path: Path) -> None:
@@ -104,5 +104,5 @@ def test_model_card_names_the_policy_class_and_lists_imitation_rounds(run: Path)
         {"round": 1, "decisions": 48300, "action_loss": 0.5, "value_loss": 1.1, "accuracy": 0.8},
     ]
     card = model_card(model, record, "x.zip", 2, 1, None)
-    assert "one `MAVSNPolicy` shared by every" in card
+    assert "one `MAVSNPolicy` shared\nby every agent" in card
     assert "| 0 | 24,180 | 0.117 | 1.200 | 0.964 |" in card and "| 1 | 48,300 | 0.500 | 1.100 | 0.800 |" in card
