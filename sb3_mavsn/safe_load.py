@@ -56,7 +56,15 @@ SB3_PICKLED = frozenset(
 )  # fmt: skip
 """``data`` entries that SB3 PPO/A2C may pickle; none is unpickled here, another name is refused."""
 _SPACE_FIELDS_IGNORED = {":serialized:", "_np_random"}
-_CLASS_REFERENCE_OPS = {"PROTO", "FRAME", "SHORT_BINUNICODE", "BINUNICODE", "MEMOIZE", "STACK_GLOBAL", "STOP"}
+_KWARGS_CLASSES: dict[str, type] = {
+    f"{cls.__module__}.{cls.__qualname__}": cls
+    for cls in (
+        torch.optim.Adam, torch.optim.AdamW, torch.optim.RMSprop, torch.optim.SGD,
+        torch.nn.ReLU, torch.nn.Tanh, torch.nn.ELU, torch.nn.LeakyReLU, torch.nn.GELU, torch.nn.SiLU,
+    )
+}  # fmt: skip
+"""Classes that pickled policy keyword arguments may name (optimizers and activations)."""
+_PICKLE_CONSTANTS = {"NONE": None, "NEWTRUE": True, "NEWFALSE": False, "EMPTY_TUPLE": ()}
 _TRUST_HINT = "pass --trust-model (trust=True) only for a file you trust"
 
 
@@ -224,27 +232,87 @@ def _pickled(value: Any) -> bool:
     return isinstance(value, dict) and ":serialized:" in value
 
 
-def _class_reference(entry: dict[str, Any], path: str) -> str:
-    """The ``module.name`` that a pickled class reference names, read from its opcodes (none is run).
+def _read_pickle(entry: dict[str, Any], allowed: dict[str, Any], what: str, path: str) -> Any:
+    """The value of a pickled ``data`` entry, computed from its opcodes without unpickling.
 
-    :raises ValueError: when the pickle does anything but name one global.
+    Only containers (dict, list, tuple), scalars, text and references to the ``allowed`` classes
+    (by module and name, never imported or called) are understood; anything else is refused.
+
+    :raises ValueError: naming the file and the entry for a pickle that does more, or names another class.
     """
     try:
-        raw = base64.b64decode(entry[":serialized:"], validate=True)
-        ops = list(pickletools.genops(raw))
-    except (binascii.Error, ValueError, TypeError) as exc:
-        raise ValueError(f"model file {path!r}: its policy_class entry is not a readable pickle ({exc})") from None
-    strings = [arg for op, arg, _ in ops if op.name in ("SHORT_BINUNICODE", "BINUNICODE")]
-    if (
-        {op.name for op, _, _ in ops} - _CLASS_REFERENCE_OPS
-        or [op.name for op, _, _ in ops].count("STACK_GLOBAL") != 1
-        or len(strings) != 2
-    ):
+        ops = [(op.name, arg) for op, arg, _ in pickletools.genops(base64.b64decode(entry[":serialized:"]))]
+        return _evaluate_pickle(ops, allowed)
+    except _NotAllowedError as exc:
         raise ValueError(
-            f"model file {path!r}: its policy_class entry is a pickle that does more than name a class; "
-            f"refused ({_TRUST_HINT})"
-        )
-    return ".".join(strings)
+            f"model file {path!r} names {str(exc)!r} in its {what} entry; expected one of {sorted(allowed)} "
+            f"({_TRUST_HINT})"
+        ) from None
+    except (_RefusedError, binascii.Error, ValueError, TypeError, IndexError, KeyError, AttributeError) as exc:
+        raise ValueError(
+            f"model file {path!r}: its {what} entry is a pickle that does more than name a class or hold plain "
+            f"values ({type(exc).__name__}: {exc}); refused ({_TRUST_HINT})"
+        ) from None
+
+
+def _evaluate_pickle(ops: list[tuple[str, Any]], allowed: dict[str, Any]) -> Any:
+    """Run a pickle's opcodes on a stack, for the few opcodes of plain values and class references."""
+    stack: list[Any] = []
+    marks: list[int] = []
+    memo: dict[int, Any] = {}
+
+    def pop_mark() -> list[Any]:
+        start = marks.pop()
+        items = stack[start:]
+        del stack[start:]
+        return items
+
+    for name, arg in ops:
+        if name in ("SHORT_BINUNICODE", "BINUNICODE", "BINFLOAT", "BININT", "BININT1", "BININT2", "LONG1"):
+            stack.append(arg)
+        elif name in _PICKLE_CONSTANTS:
+            stack.append(_PICKLE_CONSTANTS[name])
+        elif name in ("EMPTY_DICT", "EMPTY_LIST"):
+            stack.append({} if name == "EMPTY_DICT" else [])
+        elif name == "MARK":
+            marks.append(len(stack))
+        elif name == "MEMOIZE":
+            memo[len(memo)] = stack[-1]
+        elif name in ("BINGET", "LONG_BINGET"):
+            stack.append(memo[arg])
+        elif name == "SETITEM":
+            value, key = stack.pop(), stack.pop()
+            stack[-1][key] = value
+        elif name == "SETITEMS":
+            items = pop_mark()
+            stack[-1].update(zip(items[::2], items[1::2], strict=True))
+        elif name == "APPENDS":
+            stack[-1].extend(pop_mark())
+        elif name == "TUPLE":
+            stack.append(tuple(pop_mark()))
+        elif name in ("TUPLE1", "TUPLE2", "TUPLE3"):
+            count = int(name[-1])
+            items = tuple(stack[-count:])
+            del stack[-count:]
+            stack.append(items)
+        elif name == "STACK_GLOBAL":
+            attribute, module = stack.pop(), stack.pop()
+            if f"{module}.{attribute}" not in allowed:
+                raise _NotAllowedError(f"{module}.{attribute}")
+            stack.append(allowed[f"{module}.{attribute}"])
+        elif name == "STOP":
+            return stack.pop()
+        elif name not in ("PROTO", "FRAME"):
+            raise _RefusedError(f"opcode {name}")
+    raise _RefusedError("no STOP opcode")
+
+
+class _RefusedError(Exception):
+    """A pickle that :func:`_evaluate_pickle` does not evaluate."""
+
+
+class _NotAllowedError(Exception):
+    """A pickle naming a class outside the allow-list (the message is its dotted name)."""
 
 
 def _torch_entry(archive: zipfile.ZipFile, name: str, path: str) -> Any:
@@ -257,6 +325,8 @@ def _torch_entry(archive: zipfile.ZipFile, name: str, path: str) -> Any:
 
 def read_sb3_zip(path: str | os.PathLike[str]) -> SB3Zip:
     """The parts of an SB3 ``.zip`` that acting or resuming needs, read without unpickling.
+
+    ``data["policy_kwargs"]`` is read with :func:`_read_pickle` when SB3 pickled it (A2C's RMSprop).
 
     :raises ValueError: naming the file and the entry when it is not such a zip, or needs unpickling.
     """
@@ -283,20 +353,19 @@ def read_sb3_zip(path: str | os.PathLike[str]) -> SB3Zip:
                 f"would run code when unpickled; refused ({_TRUST_HINT})"
             )
         kwargs = data.get("policy_kwargs", {})
-        if not isinstance(kwargs, dict) or _pickled(kwargs):
-            raise ValueError(f"model file {path!r}: its policy_kwargs need unpickling; refused ({_TRUST_HINT})")
+        if _pickled(kwargs):
+            kwargs = _read_pickle(kwargs, _KWARGS_CLASSES, "policy_kwargs", path)
+        if not (isinstance(kwargs, dict) and all(isinstance(key, str) for key in kwargs)):
+            raise ValueError(f"model file {path!r}: its policy_kwargs are not keyword arguments")
         entry = data.get("policy_class")
         if not _pickled(entry):
             raise ValueError(f"model file {path!r} names no policy class; expected an SB3 .zip (model.save)")
-        name = _class_reference(entry, path)
-        if name not in POLICY_CLASSES:
-            raise ValueError(
-                f"model file {path!r} names policy class {name!r}; expected one of {sorted(POLICY_CLASSES)} "
-                f"({_TRUST_HINT})"
-            )
+        policy_class = _read_pickle(entry, POLICY_CLASSES, "policy_class", path)
+        if policy_class not in POLICY_CLASSES.values():
+            raise ValueError(f"model file {path!r}: its policy_class entry is not a class")
         state = _torch_entry(archive, "policy.pth", path)
         optimizer = _torch_entry(archive, "policy.optimizer.pth", path) if "policy.optimizer.pth" in names else None
-    return SB3Zip(data, POLICY_CLASSES[name], state, optimizer)
+    return SB3Zip({**data, "policy_kwargs": kwargs}, policy_class, state, optimizer)
 
 
 def _space_text(entry: Any) -> str:
@@ -304,7 +373,7 @@ def _space_text(entry: Any) -> str:
     if not isinstance(entry, dict):
         return repr(entry)
     fields = {key: value for key, value in entry.items() if key not in _SPACE_FIELDS_IGNORED}
-    kind = str(fields.pop(":type:", "?")).rsplit(".", 1)[-1].rstrip("'>")
+    kind = str(fields.pop(":type:", "?")).removeprefix("<class '").removesuffix("'>").rsplit(".", 1)[-1]
     if kind == "Dict" and "spaces" in fields:
         return f"Dict({fields['spaces']})"
     if kind == "Discrete" and "n" in fields:
