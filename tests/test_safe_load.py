@@ -95,7 +95,8 @@ def test_the_shipped_policy_file_acts_as_the_old_shipped_zip() -> None:
 @pytest.mark.parametrize("algo", ["ppo", "a2c"])
 def test_zips_saved_by_train_load_without_unpickling_and_act_the_same(algo: str, tmp_path: Path) -> None:
     config = tmp_path / "tiny.yml"
-    config.write_text("MAVSN-v0:\n  n_steps: 8\n  batch_size: 8\n  learning_rate: 0.001\n")
+    batch = "  batch_size: 8\n" if algo == "ppo" else ""
+    config.write_text(f"MAVSN-v0:\n  n_steps: 8\n{batch}  learning_rate: 0.001\n")
     train(
         algo, "MAVSN-v0", 1, 16, n_envs=1, config=str(config), out=str(tmp_path), checkpoint_every=8, eval_every=0,
         progress=False, options=OPTIONS,
