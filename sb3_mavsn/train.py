@@ -10,12 +10,16 @@ Every agent of every env copy is one slot of an SB3 VecEnv sharing one policy: t
 :class:`~sb3_mavsn.policies.MAVSNPolicy`. Hyperparameters come from the RL-Zoo-format YAML
 (``--config``, default ``zoo_configs/<algo>.yml`` when present, else the paper's: Adam,
 learning rate 1e-4, gamma 0.99). The run folder gets TensorBoard logs (``tb/``), checkpoints
-(``checkpoints/``, written atomically every ``--checkpoint-every`` decisions and on Ctrl-C),
+(``checkpoints/``, written atomically every ``--checkpoint-every`` decisions and on Ctrl-C, their
+SHA-256 in ``checkpoints/manifest.json``: :mod:`sb3_mavsn.checkpoints`),
 periodic evaluations on held-out training tasks (``evaluations.json``), ``model.zip`` and
 ``run.json`` (what was trained how: algo, env, agents, seed, options, hyperparameters,
-timesteps, the commands and the wall time, summed over ``--resume`` sessions). ``--resume``
-continues from the newest checkpoint and keeps counting timesteps. Training tasks exclude the
-last :data:`HELD_OUT` tasks of the training set, which the periodic evaluation uses. At the end
+timesteps, the commands and the wall time, summed over ``--resume`` sessions; rewritten at every
+checkpoint). ``--resume`` continues from the newest checkpoint that matches its checksum (one
+line on stderr for each one skipped), with the run's recorded hyperparameters, and keeps counting
+timesteps; a process killed at any moment loses only the decisions since its last checkpoint.
+Training tasks exclude the last :data:`HELD_OUT` tasks of the training set, which the periodic
+evaluation uses. At the end
 the command evaluates the model on ``--final-eval-episodes`` known-object TEST tasks with
 ``--agents`` agents, prints the paper's table and writes ``results.csv``/``results.json`` into
 the run folder.
@@ -32,6 +36,7 @@ import shlex
 import sys
 import tempfile
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -44,6 +49,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.checkpoints import latest_good, restore, save_checkpoint
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
@@ -120,9 +126,14 @@ def save_atomic(model: BaseAlgorithm, path: str) -> None:
 
 
 class CheckpointAndEvaluate(BaseCallback):
-    """Atomic checkpoints and held-out evaluation every so many agent decisions."""
+    """Checksummed checkpoints (:mod:`sb3_mavsn.checkpoints`) and held-out evaluation every so many agent decisions.
 
-    def __init__(self, folder: str, checkpoint_every: int, eval_every: int, evaluate: Any) -> None:
+    :param on_checkpoint: called after each checkpoint (the run record is rewritten then).
+    """
+
+    def __init__(
+        self, folder: str, checkpoint_every: int, eval_every: int, evaluate: Any, on_checkpoint: Callable[[], None]
+    ) -> None:
         super().__init__()
         self.folder, self.checkpoint_every, self.eval_every, self.evaluate = (
             folder,
@@ -130,6 +141,7 @@ class CheckpointAndEvaluate(BaseCallback):
             eval_every,
             evaluate,
         )
+        self.on_checkpoint = on_checkpoint
         self._next_checkpoint = self._next_eval = 0
         self.history: list[dict[str, float]] = []
 
@@ -142,9 +154,8 @@ class CheckpointAndEvaluate(BaseCallback):
             self.history = json.loads(Path(path).read_text())
 
     def checkpoint(self) -> str:
-        os.makedirs(os.path.join(self.folder, "checkpoints"), exist_ok=True)
-        path = os.path.join(self.folder, "checkpoints", f"model_{self.model.num_timesteps:09d}.zip")
-        save_atomic(self.model, path)
+        path = save_checkpoint(self.model, self.folder)
+        self.on_checkpoint()
         return path
 
     def _on_step(self) -> bool:
@@ -161,15 +172,6 @@ class CheckpointAndEvaluate(BaseCallback):
             )
             self._next_eval += self.eval_every
         return True
-
-
-def latest_checkpoint(folder: str) -> str | None:
-    """The newest checkpoint of a run folder, if any."""
-    folder = os.path.join(folder, "checkpoints")
-    if not os.path.isdir(folder):
-        return None
-    names = sorted(n for n in os.listdir(folder) if n.startswith("model_") and n.endswith(".zip"))
-    return os.path.join(folder, names[-1]) if names else None
 
 
 def held_out_evaluator(env_id: str, num_agents: int, episodes: int, seed: int, options: dict[str, Any]) -> Any:
@@ -228,7 +230,7 @@ def train(
 ) -> BaseAlgorithm:
     """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
 
-    ``out/run.json`` is written at the end (and on Ctrl-C) with ``command`` (the command line
+    ``out/run.json`` is written at every checkpoint and at the end (and on Ctrl-C) with ``command`` (the command line
     that ran this session) appended to those of earlier sessions and the wall time added to theirs.
     ``imitate_decisions > 0`` warm-starts a new model by imitating the env's privileged teacher
     (:func:`sb3_mavsn.policies.imitation.imitate`, ``imitate_rounds`` DAgger rounds of that many
@@ -256,23 +258,26 @@ def train(
         raise ValueError(
             f"--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with {algo}"
         )
-    checkpoint = latest_checkpoint(out) if resume else None
-    if resume and checkpoint is None:
-        raise ValueError(f"--resume: no checkpoint in {os.path.join(out, 'checkpoints')!r}")
+    found = latest_good(out, functools.partial(print, file=sys.stderr)) if resume else None
+    if resume and found is None:
+        folder = os.path.join(out, "checkpoints")
+        raise ValueError(f"--resume: no checkpoint in {folder!r} verifies against its manifest")
     options = dict(options or {})
     os.makedirs(out, exist_ok=True)
     previous = (read_run_record(out) if resume else None) or {}
-    hyper = load_hyperparameters(config, algo, env_id)
+    if previous.get("algo", algo) != algo:
+        raise ValueError(f"--algo {algo!r}: the run in {out!r} trains {previous['algo']!r}; resume it with that")
+    hyper = previous.get("hyperparameters") or load_hyperparameters(config, algo, env_id)  # a resumed run keeps its own
     policy = resolve_policy(hyper.get("policy"))
     total = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).num_tasks
     training = {**options, "task_range": (0, total - HELD_OUT)}
     held_out = {**options, "task_range": (total - HELD_OUT, total)}
     vec = sb3_mavsn.make_vec_env(env_id, num_agents=num_agents, n_envs=n_envs, seed=seed, **training)
-    if checkpoint is not None:
-        model = ALGOS[algo].load(checkpoint, env=vec, tensorboard_log=os.path.join(out, "tb"))
-    else:
-        arguments = {k: v for k, v in hyper.items() if k != "policy"}
-        model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
+    arguments = {k: v for k, v in hyper.items() if k != "policy"}
+    model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
+    if found is not None:
+        restore(model, found[0])
+        print(f"resuming from {found[0]} ({model.num_timesteps} decisions)", file=sys.stderr, flush=True)
     imitation = previous.get("imitation", [])
     if imitate_decisions:
         from sb3_mavsn.policies.imitation import imitate
@@ -283,8 +288,6 @@ def train(
             log=log, noise=imitate_noise, after_round=lambda _: save_atomic(model, os.path.join(out, "imitation.zip")),
             **training,
         )  # fmt: skip
-    evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
-    callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate)
 
     def write_record() -> None:
         record = {
@@ -295,12 +298,15 @@ def train(
             "n_envs": n_envs,
             "options": options,
             "timesteps": model.num_timesteps,
-            "hyperparameters": previous.get("hyperparameters", hyper),  # a resumed model keeps its own
+            "hyperparameters": hyper,
             "imitation": imitation,
             "commands": [*previous.get("commands", []), *([command] if command else [])],
             "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
         }
         atomic_write_bytes(os.path.join(out, RUN_RECORD), json.dumps(record, indent=1).encode())
+
+    evaluate = held_out_evaluator(env_id, num_agents, eval_episodes, seed, held_out) if eval_every else None
+    callback = CheckpointAndEvaluate(out, checkpoint_every, eval_every, evaluate, write_record)
 
     try:
         if timesteps:
@@ -308,12 +314,11 @@ def train(
                 timesteps,
                 callback=CallbackList([callback]),
                 progress_bar=progress,
-                reset_num_timesteps=checkpoint is None,
+                reset_num_timesteps=found is None,
                 tb_log_name=algo,
             )
     except KeyboardInterrupt:
         path = callback.checkpoint()
-        write_record()
         print(f"\ninterrupted: saved {path}", file=sys.stderr)
         raise
     save_atomic(model, os.path.join(out, "model.zip"))

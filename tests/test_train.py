@@ -9,9 +9,10 @@ import pytest
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 
+from sb3_mavsn.checkpoints import latest_good
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
-from sb3_mavsn.train import latest_checkpoint, load_hyperparameters, main, resolve_policy
+from sb3_mavsn.train import load_hyperparameters, main, resolve_policy
 
 TINY = ["--agents", "2", "--n-envs", "1", "--set", "codec=raw", "max_steps=12", "--config", "{config}"]
 
@@ -33,7 +34,7 @@ def test_train_writes_model_checkpoint_tensorboard_and_evaluation(tmp_path: Path
     out = tmp_path / "run"
     assert run_cli(main, _argv(out, tiny_config)) == 0
     assert (out / "model.zip").is_file()
-    assert latest_checkpoint(str(out)) is not None
+    assert latest_good(str(out), print) is not None
     assert any(p.name.startswith("events.out.tfevents") for p in (out / "tb").rglob("*"))
     history = json.loads((out / "evaluations.json").read_text())
     assert history and {"SR", "SPL", "timesteps"} <= set(history[0])
