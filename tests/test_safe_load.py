@@ -4,6 +4,7 @@ crafted files that run code when unpickled are refused (or read without running 
 from __future__ import annotations
 
 import base64
+import hashlib
 import json
 import pickle
 import re
@@ -25,6 +26,8 @@ from sb3_mavsn.train import train
 
 OLD_SHIPPED_ZIP = Path(__file__).parent / "policies" / "data" / "pretrained_ppo_sb3.zip"
 """The shipped policy as the SB3 zip it was before it became a policy file."""
+SHIPPED_SHA256 = "10802427efcd1c1a4a07f4429eed1a1804e4bf2dd5358ce24050eebb6c58ec5c"
+"""The shipped policy file's checksum (update it when a new policy is shipped)."""
 OPTIONS = {"codec": "raw", "max_steps": 12}
 EVALUATE = ["--agents", "1", "--episodes", "1", "--set", "codec=raw", "max_steps=12"]
 
@@ -87,8 +90,8 @@ def tiny_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def test_the_shipped_policy_file_acts_as_the_old_shipped_zip() -> None:
-    assert PRETRAINED_MODEL.suffix == ".pt"
+def test_the_shipped_policy_file_is_the_pinned_one_and_acts_as_the_old_shipped_zip() -> None:
+    assert hashlib.sha256(PRETRAINED_MODEL.read_bytes()).hexdigest() == SHIPPED_SHA256
     _assert_same_policy(PPO.load(OLD_SHIPPED_ZIP, device="cpu"), load_model("pretrained"), _observations(6))
 
 
