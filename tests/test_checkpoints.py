@@ -150,18 +150,24 @@ def test_a_train_process_killed_with_sigkill_resumes_from_its_last_checkpoint(
 
 @pytest.mark.expensive
 def test_twenty_random_sigkills_lose_no_step_before_the_last_checkpoint(tmp_path: Path) -> None:
-    """The issue's figure: each resumed process is the next one killed, at a random moment within 3 s."""
-    rng, out, lost = random.Random(16), tmp_path / "run", []
+    """The issue's figure: each resumed process is the next one killed, at a random moment within 3 s of resuming."""
+    rng, out = random.Random(16), tmp_path / "run"
+    lost, trained, skipped = [], [], 0
     process, err = _start(out)
     _wait_for(lambda: list((out / FOLDER).glob("model_*.zip")), process)
+    start = 0
     for _ in range(20):
         time.sleep(rng.uniform(0.0, 3.0))
         _kill(process)
         newest = _newest_on_disk(out)
         process, err = _start(out, "--resume")
         _, timesteps = _wait_for(lambda err=err: _resumed(err.read_text()), process)  # type: ignore[misc]
+        skipped += "falling back" in err.read_text()
         lost.append(newest - timesteps)
+        trained.append(newest - start)
+        start = timesteps
     _kill(process)
-    print(f"\n{len(lost)} SIGKILLs; decisions lost before the last checkpoint: {lost}; kills losing any: "
+    print(f"\n{len(lost)} SIGKILLs; decisions checkpointed between kills: {trained}; kills that left a listed "
+          f"checkpoint unwritten: {skipped}; decisions lost before the last checkpoint: {lost}; kills losing any: "
           f"{sum(n > 0 for n in lost)}")  # fmt: skip
     assert lost == [0] * 20
