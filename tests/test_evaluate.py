@@ -130,7 +130,7 @@ def test_a_model_with_other_actions_is_a_one_line_error(tmp_path: Path, capsys: 
 def test_missing_shipped_policy_is_a_one_line_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    missing = tmp_path / "pretrained_ppo.zip"
+    missing = tmp_path / "pretrained_ppo.pt"
     monkeypatch.setattr(evaluate, "PRETRAINED_MODEL", missing)
     with pytest.raises(ValueError, match="shipped pretrained policy"):
         PolicyController("pretrained")
