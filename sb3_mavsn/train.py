@@ -34,7 +34,6 @@ import json
 import os
 import shlex
 import sys
-import tempfile
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -49,7 +48,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.checkpoints import latest_good, restore, save_checkpoint
+from sb3_mavsn.checkpoints import latest_good, model_bytes, restore, save_checkpoint
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
@@ -117,12 +116,7 @@ def resolve_policy(name: str | None) -> type[ActorCriticPolicy]:
 
 def save_atomic(model: BaseAlgorithm, path: str) -> None:
     """``model.save`` through a temporary file and a rename."""
-    folder = os.path.dirname(os.path.abspath(path))
-    with tempfile.TemporaryDirectory(dir=folder) as tmp:
-        temporary = os.path.join(tmp, "model.zip")
-        model.save(temporary)
-        with open(temporary, "rb") as fh:
-            atomic_write_bytes(path, fh.read())
+    atomic_write_bytes(path, model_bytes(model))
 
 
 class CheckpointAndEvaluate(BaseCallback):
