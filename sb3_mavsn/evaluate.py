@@ -343,7 +343,9 @@ def main(argv: list[str] | None = None) -> int:
         "--controller", choices=sorted(CONTROLLERS), default=None, help="reference controller (default frontier)"
     )
     parser.add_argument(
-        "--model", default=None, help=f"a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller"
+        "--model",
+        default=None,
+        help=f"a policy .pt, a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller",
     )
     parser.add_argument(
         "--trust-model",

@@ -48,7 +48,7 @@ from stable_baselines3.common.policies import ActorCriticPolicy
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.checkpoints import latest_good, model_bytes, restore, save_checkpoint
+from sb3_mavsn.checkpoints import MANIFEST, latest_good, model_bytes, restore, save_checkpoint
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
@@ -255,7 +255,7 @@ def train(
     found = latest_good(out, functools.partial(print, file=sys.stderr)) if resume else None
     if resume and found is None:
         folder = os.path.join(out, "checkpoints")
-        raise ValueError(f"--resume: no checkpoint in {folder!r} verifies against its manifest")
+        raise ValueError(f"--resume: no checkpoint in {folder!r} verifies against its manifest ({MANIFEST})")
     options = dict(options or {})
     os.makedirs(out, exist_ok=True)
     previous = (read_run_record(out) if resume else None) or {}

@@ -138,6 +138,8 @@ def test_a_train_process_killed_with_sigkill_resumes_from_its_last_checkpoint(
     assert timesteps == newest and path.endswith(f"model_{newest:09d}.zip")
     record = json.loads((out / "run.json").read_text())
     assert record["timesteps"] == newest + 8 and len(record["commands"]) == 2  # the killed session is recorded
+    assert run_cli(main, [*_train_argv(out, 8), "--resume", "--algo", "a2c"]) == 2
+    assert "the run in" in capsys.readouterr().err  # resumed with another algorithm: refused before loading
     entries = read_manifest(str(out))
     damaged = out / FOLDER / entries[-1].file
     damaged.write_bytes(damaged.read_bytes()[:-1] + b"!")

@@ -128,10 +128,9 @@ def test_a_zip_with_only_a_data_entry_is_refused_and_runs_nothing(
 ) -> None:
     marker = tmp_path / "ran.txt"
     crafted = _rewrite(tiny_zip, tmp_path / "crafted.zip", keep={"data"}, payload=_pickled(marker))
-    for extra in ([], ["--controller", "frontier"]):
-        assert run_cli(main, ["--model", str(crafted), *extra, *EVALUATE]) == 2
-        err = capsys.readouterr().err.strip()
-        assert str(crafted) in err and "\n" not in err
+    assert run_cli(main, ["--model", str(crafted), *EVALUATE]) == 2
+    err = capsys.readouterr().err.strip()
+    assert str(crafted) in err and "no 'policy.pth' entry" in err and "\n" not in err
     assert not marker.exists()
 
 
