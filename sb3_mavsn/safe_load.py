@@ -278,6 +278,8 @@ def _evaluate_pickle(ops: list[tuple[str, Any]], allowed: dict[str, Any]) -> Any
             marks.append(len(stack))
         elif name == "MEMOIZE":
             memo[len(memo)] = stack[-1]
+        elif name in ("BINPUT", "LONG_BINPUT"):
+            memo[arg] = stack[-1]
         elif name in ("BINGET", "LONG_BINGET"):
             stack.append(memo[arg])
         elif name == "SETITEM":
@@ -286,8 +288,12 @@ def _evaluate_pickle(ops: list[tuple[str, Any]], allowed: dict[str, Any]) -> Any
         elif name == "SETITEMS":
             items = pop_mark()
             stack[-1].update(zip(items[::2], items[1::2], strict=True))
+        elif name == "APPEND":
+            value = stack.pop()
+            stack[-1].append(value)
         elif name == "APPENDS":
-            stack[-1].extend(pop_mark())
+            items = pop_mark()
+            stack[-1].extend(items)
         elif name == "TUPLE":
             stack.append(tuple(pop_mark()))
         elif name in ("TUPLE1", "TUPLE2", "TUPLE3"):
@@ -295,8 +301,8 @@ def _evaluate_pickle(ops: list[tuple[str, Any]], allowed: dict[str, Any]) -> Any
             items = tuple(stack[-count:])
             del stack[-count:]
             stack.append(items)
-        elif name == "STACK_GLOBAL":
-            attribute, module = stack.pop(), stack.pop()
+        elif name in ("STACK_GLOBAL", "GLOBAL"):
+            module, attribute = arg.split(" ") if name == "GLOBAL" else reversed((stack.pop(), stack.pop()))
             if f"{module}.{attribute}" not in allowed:
                 raise _NotAllowedError(f"{module}.{attribute}")
             stack.append(allowed[f"{module}.{attribute}"])

@@ -6,6 +6,7 @@ from __future__ import annotations
 import base64
 import hashlib
 import json
+import os
 import pickle
 import re
 import zipfile
@@ -150,6 +151,30 @@ def test_a_payload_as_the_policy_class_is_refused_and_runs_nothing(tiny_zip: Pat
     with pytest.raises(ValueError, match=re.escape("names 'builtins.exec' in its policy_class entry")):
         load_model(crafted, **OPTIONS)
     assert not marker.exists()
+
+
+@pytest.mark.parametrize("protocol", [2, 3, 4, 5])
+def test_pickled_policy_kwargs_are_evaluated_from_opcodes_and_anything_else_is_refused(
+    protocol: int, tiny_zip: Path, tmp_path: Path
+) -> None:
+    def read(value: object) -> object:
+        entry = {":type:": "<class 'dict'>", ":serialized:": base64.b64encode(pickle.dumps(value, protocol)).decode()}
+        return read_sb3_zip(_rewrite(tiny_zip, tmp_path / "kwargs.zip", policy_kwargs=entry)).data["policy_kwargs"]
+
+    plain = {"net_arch": [{"pi": [8], "vf": [8]}], "optimizer_class": torch.optim.Adam, "x": (1, -2.5, None, 2**70)}
+    assert read(plain) == plain
+    shared = [1]
+    assert read({"a": shared, "b": shared}) == {"a": [1], "b": [1]}
+    refused = [
+        ({"s": {1, 2}}, r"EMPTY_SET|\.set'"),
+        ({"b": b"x"}, "BINBYTES|_codecs"),
+        ({"f": os.system}, "system"),
+        ({"a": np.zeros(2)}, "numpy"),
+        ([1, 2], "not keyword arguments"),
+    ]
+    for value, named in refused:
+        with pytest.raises(ValueError, match=named):
+            read(value)
 
 
 def test_another_policy_class_or_a_class_outside_the_allow_list_in_policy_kwargs_is_refused(tmp_path: Path) -> None:

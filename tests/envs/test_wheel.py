@@ -43,7 +43,12 @@ def test_wheel_ships_the_suite_data_and_no_top_level_envs(wheel: Path) -> None:
     tasks = {n for n in names if n.startswith("sb3_mavsn/suite/tasks/") and n.endswith(".json.gz")}
     expected_tasks = {f"sb3_mavsn/suite/tasks/{p.name}" for p in (ROOT / "envs" / "tasks").glob("*.json.gz")}
     assert expected_tasks and tasks == expected_tasks
-    for name in ("sb3_mavsn/suite/scene_prior.json", "sb3_mavsn/suite/mavsn_v0.json", "sb3_mavsn/py.typed"):
+    for name in (
+        "sb3_mavsn/suite/scene_prior.json",
+        "sb3_mavsn/suite/mavsn_v0.json",
+        "sb3_mavsn/py.typed",
+        "sb3_mavsn/policies/weights/pretrained_ppo.pt",
+    ):
         assert name in names
     for spec in (ROOT / "envs").glob("mavsn*.json"):
         assert f"sb3_mavsn/suite/{spec.name}" in names
