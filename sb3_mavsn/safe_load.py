@@ -5,7 +5,8 @@ Two formats are read:
 - **Our policy files** (``.pt``, written by :func:`policy_file_bytes`; the shipped policy is
   one): a ``torch.load(weights_only=True)`` dict of the tag ``format``, the policy's
   ``state_dict`` and ``metadata``, a JSON text naming the algorithm, the policy class (one of
-  :data:`POLICY_CLASSES`), its keyword arguments and the observation and action spaces.
+  :data:`POLICY_CLASSES`), its keyword arguments (classes among them as ``{"class": name}``,
+  optimizers and activations only) and the observation and action spaces.
 - **SB3 ``.zip`` files** (``model.save``, as ``sb3_mavsn.train`` writes them): SB3 keeps the
   policy class, the spaces and the schedules as base64 cloudpickle under ``":serialized:"`` in
   the JSON ``data`` entry, and ``PPO.load`` unpickles them, which can run any code. Here
@@ -174,16 +175,17 @@ def build_policy(
 def policy_file_bytes(model: BaseAlgorithm) -> bytes:
     """Our policy file of an SB3 model's policy (see the module docstring), as bytes.
 
-    :raises ValueError: for a policy class outside :data:`POLICY_CLASSES` or keyword arguments that are not JSON.
+    :raises ValueError: for a policy class outside :data:`POLICY_CLASSES`, or keyword arguments that are
+        neither JSON nor classes of :data:`_KWARGS_CLASSES`.
     """
     policy, policy_kwargs = model.policy, model.policy_kwargs
     name = f"{type(policy).__module__}.{type(policy).__qualname__}"
     if name not in POLICY_CLASSES:
         raise ValueError(f"policy class {name!r} cannot be saved; expected one of {sorted(POLICY_CLASSES)}")
     try:
-        kwargs = json.loads(json.dumps(policy_kwargs))
+        kwargs = json.loads(json.dumps(policy_kwargs, default=_class_to_json))
     except TypeError as exc:
-        raise ValueError(f"policy_kwargs {policy_kwargs!r} are not JSON ({exc}); they would need pickling") from None
+        raise ValueError(f"policy_kwargs {policy_kwargs!r} cannot be saved without pickle ({exc})") from None
     metadata = {
         "algo": type(model).__name__,
         "policy_class": name,
@@ -197,6 +199,23 @@ def policy_file_bytes(model: BaseAlgorithm) -> bytes:
     buffer = io.BytesIO()
     torch.save({"format": POLICY_FORMAT, "metadata": json.dumps(metadata), "state_dict": state}, buffer)
     return buffer.getvalue()
+
+
+def _class_to_json(value: object) -> dict[str, str]:
+    """A class of :data:`_KWARGS_CLASSES` in policy keyword arguments, as ``{"class": dotted name}``."""
+    name = f"{getattr(value, '__module__', '')}.{getattr(value, '__qualname__', '')}"
+    if name not in _KWARGS_CLASSES:
+        raise TypeError(f"{value!r} is not plain data or one of {sorted(_KWARGS_CLASSES)}")
+    return {"class": name}
+
+
+def _class_from_json(value: dict[str, Any]) -> Any:
+    """:func:`_class_to_json` read back (through the allow-list; nothing is imported)."""
+    if set(value) != {"class"}:
+        return value
+    if value["class"] not in _KWARGS_CLASSES:
+        raise ValueError(f"class {value['class']!r} is not one of {sorted(_KWARGS_CLASSES)}")
+    return _KWARGS_CLASSES[value["class"]]
 
 
 def load_policy_file(path: str | os.PathLike[str]) -> LoadedPolicy:
@@ -214,12 +233,12 @@ def policy_from_payload(payload: dict[str, Any], source: str) -> LoadedPolicy:
     :raises ValueError: naming ``source`` for malformed metadata, another class or weights that do not fit.
     """
     try:
-        metadata = json.loads(payload["metadata"])
+        metadata = json.loads(payload["metadata"], object_hook=_class_from_json)
         name, state = metadata["policy_class"], payload["state_dict"]
         observation_space, action_space = (build_space(metadata[key]) for key in ("observation_space", "action_space"))
         kwargs, use_sde = dict(metadata["policy_kwargs"]), bool(metadata["use_sde"])
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"policy file {source!r} has malformed metadata: {exc}") from None
+        raise ValueError(f"policy file {source!r} has malformed metadata ({exc})") from None
     if name not in POLICY_CLASSES:
         raise ValueError(
             f"policy file {source!r} names policy class {name!r}; expected one of {sorted(POLICY_CLASSES)}"

@@ -22,7 +22,7 @@ from stable_baselines3 import A2C, PPO
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.evaluate import PRETRAINED_MODEL, load_model, main
 from sb3_mavsn.policies import MAVSNPolicy
-from sb3_mavsn.safe_load import build_space, describe_space, read_sb3_zip
+from sb3_mavsn.safe_load import build_space, describe_space, policy_file_bytes, read_sb3_zip
 from sb3_mavsn.train import train
 
 OLD_SHIPPED_ZIP = Path(__file__).parent / "policies" / "data" / "pretrained_ppo_sb3.zip"
@@ -201,6 +201,24 @@ def test_a_policy_file_holding_a_pickled_object_is_refused_and_runs_nothing(tmp_
     assert not marker.exists()
     torch.save({**payload, "metadata": payload["metadata"].replace("SpatialMAVSNPolicy", "Evil")}, crafted)
     with pytest.raises(ValueError, match=re.escape("names policy class 'sb3_mavsn.policies.spatial.Evil'")):
+        load_model(crafted)
+
+
+def test_policy_files_keep_allowed_classes_in_policy_kwargs_and_refuse_others(tmp_path: Path) -> None:
+    env = gymnasium.make("MAVSN-v0", **OPTIONS)
+    a2c = A2C(MAVSNPolicy, env, n_steps=8, seed=0, policy_kwargs={"activation_fn": torch.nn.Tanh})  # and RMSprop
+    path = tmp_path / "a2c.pt"
+    path.write_bytes(policy_file_bytes(a2c))
+    loaded = load_model(path)
+    assert isinstance(loaded.policy.optimizer, torch.optim.RMSprop) and loaded.policy.activation_fn is torch.nn.Tanh
+    _assert_same_policy(a2c, loaded, _observations(2, **OPTIONS))
+    with pytest.raises(ValueError, match="cannot be saved without pickle"):
+        policy_file_bytes(A2C(MAVSNPolicy, env, n_steps=8, policy_kwargs={"activation_fn": torch.nn.Hardtanh}))
+    payload = torch.load(path, weights_only=True)
+    crafted = tmp_path / "crafted.pt"
+    torch.save({**payload, "metadata": payload["metadata"].replace("torch.nn.modules.activation.Tanh", "os.system")},
+               crafted)  # fmt: skip
+    with pytest.raises(ValueError, match=re.escape("class 'os.system' is not one of")):
         load_model(crafted)
 
 
