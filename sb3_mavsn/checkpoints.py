@@ -6,7 +6,8 @@ entry, holding the checksum of the bytes about to be written, then the file. A p
 any moment (SIGKILL included) therefore leaves complete files only, and at worst one listed file
 that is missing. :func:`latest_good` walks the entries newest first, reports each one that is
 missing, truncated or corrupted in one line, and returns the newest that verifies: ``--resume``
-loses only the decisions since it. :func:`restore` reads a checkpoint with
+loses only the decisions since it (a run folder from before manifests falls back to the zip
+files' own CRCs). :func:`restore` reads a checkpoint with
 :func:`sb3_mavsn.safe_load.read_sb3_zip`, so resuming unpickles nothing either.
 """
 
@@ -17,6 +18,7 @@ import io
 import json
 import os
 import re
+import zipfile
 from collections.abc import Callable
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -105,6 +107,8 @@ def latest_good(run_folder: str, report: Callable[[str], None]) -> tuple[str, Ch
 
     :raises ValueError: for a malformed manifest.
     """
+    if not os.path.isfile(os.path.join(run_folder, FOLDER, MANIFEST)):
+        return _latest_unlisted(run_folder, report)
     entries = read_manifest(run_folder)
     for index in range(len(entries) - 1, -1, -1):
         wrong = problem(run_folder, entries[index])
@@ -113,6 +117,26 @@ def latest_good(run_folder: str, report: Callable[[str], None]) -> tuple[str, Ch
             return path, entries[index]
         fallback = f"falling back to {entries[index - 1].file}" if index else "no earlier checkpoint"
         report(f"checkpoint {path!r} {wrong}; {fallback}")
+    return None
+
+
+def _latest_unlisted(run_folder: str, report: Callable[[str], None]) -> tuple[str, Checkpoint] | None:
+    """The newest checkpoint of a run from before manifests whose zip CRCs hold (one line per file checked)."""
+    folder = os.path.join(run_folder, FOLDER)
+    names = sorted(name for name in os.listdir(folder) if _NAME.fullmatch(name)) if os.path.isdir(folder) else []
+    for name in reversed(names):
+        path = os.path.join(folder, name)
+        try:
+            with zipfile.ZipFile(path) as archive:
+                # the entry names too: a truncated zip can open as the torch zip stored inside it
+                intact = archive.testzip() is None and {"data", "policy.pth"} <= set(archive.namelist())
+        except (OSError, zipfile.BadZipFile):
+            intact = False
+        if intact:
+            report(f"checkpoint {path!r} has no {MANIFEST} (a run from before checksums): checked by its zip CRCs only")
+            data = Path(path).read_bytes()
+            return path, Checkpoint(name, int(name[6:15]), len(data), _sha256(data))
+        report(f"checkpoint {path!r} is truncated or corrupted (its zip CRCs fail); trying the one before")
     return None
 
 

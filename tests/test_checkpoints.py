@@ -77,7 +77,7 @@ def _newest_on_disk(out: Path) -> int:
     names = list((out / FOLDER).glob("model_*.zip"))
     for path in names:
         with zipfile.ZipFile(path) as archive:
-            assert archive.testzip() is None, f"{path} is torn"
+            assert archive.testzip() is None and "data" in archive.namelist(), f"{path} is torn"
     json.loads((out / FOLDER / MANIFEST).read_text())
     if (out / "run.json").exists():
         json.loads((out / "run.json").read_text())
@@ -107,6 +107,20 @@ def test_checkpoints_verify_and_resume_falls_back_past_damaged_ones(tmp_path: Pa
     (folder / MANIFEST).write_text('{"format": "sb3_mavsn.checkpoints/1", "checkpoints": [{"file": "../x"}]}')
     with pytest.raises(ValueError, match="malformed"):
         latest_good(str(tmp_path), lines.append)
+
+
+def test_a_run_from_before_manifests_resumes_from_its_newest_intact_zip(tmp_path: Path) -> None:
+    model = _model()
+    for timesteps in (8, 16):
+        model.num_timesteps = timesteps
+        save_checkpoint(model, str(tmp_path))
+    folder = tmp_path / FOLDER
+    (folder / MANIFEST).unlink()
+    (folder / "model_000000016.zip").write_bytes((folder / "model_000000016.zip").read_bytes()[:-100])
+    lines: list[str] = []
+    path, entry = latest_good(str(tmp_path), lines.append) or ("", None)
+    assert path.endswith("model_000000008.zip") and entry is not None and entry.timesteps == 8
+    assert "000000016.zip' is truncated or corrupted" in lines[0] and "checked by its zip CRCs only" in lines[1]
 
 
 def test_restore_gives_the_saved_weights_optimizer_state_and_counters(tmp_path: Path) -> None:
