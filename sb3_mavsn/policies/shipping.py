@@ -12,12 +12,11 @@ metadata, no pickle; no optimizer state or rollout). Before anything is written 
 load with that module and give the original's weights and deterministic actions; then
 ``pretrained_ppo.pt`` and ``MODEL_CARD.md`` are written atomically to ``--out`` (default: the
 package's ``sb3_mavsn/policies/weights``, which ``--model pretrained`` of ``sb3_mavsn.evaluate``
-loads). The training record (env, agents,
-options, seed, commands, wall time) comes from the ``run.json`` next to the model, which
-``sb3_mavsn.train`` writes; without one (a checkpoint, or a run of an older version), give
-``--command`` (the ``python -m sb3_mavsn.train ...`` line, read with that command's parser) and
-``--wall-time``. When given, ``--command`` replaces the ``run.json`` record and ``--wall-time``
-its wall time.
+loads). The training record (env, agents, options, seed, commands, wall time) comes from the
+``run.json`` next to the model, which ``sb3_mavsn.train`` writes; without one (a checkpoint, or
+a run of an older version), give ``--command`` (the ``python -m sb3_mavsn.train ...`` line, read
+with that command's parser) and ``--wall-time``. When given, ``--command`` replaces the
+``run.json`` record and ``--wall-time`` its wall time.
 """
 
 from __future__ import annotations
