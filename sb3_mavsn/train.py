@@ -224,8 +224,9 @@ def train(
 ) -> BaseAlgorithm:
     """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
 
-    ``out/run.json`` is written at every checkpoint and at the end (and on Ctrl-C) with ``command`` (the command line
-    that ran this session) appended to those of earlier sessions and the wall time added to theirs.
+    ``out/run.json`` is written at every checkpoint and at the end (and on Ctrl-C) with ``command``
+    (the command line that ran this session) appended to those of earlier sessions and the wall
+    time added to theirs.
     ``imitate_decisions > 0`` warm-starts a new model by imitating the env's privileged teacher
     (:func:`sb3_mavsn.policies.imitation.imitate`, ``imitate_rounds`` DAgger rounds of that many
     decisions, ``imitate_epochs`` epochs each, teacher noise ``imitate_noise``) on the training
