@@ -29,9 +29,9 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         {"comm"},
         {"planning"},
         {"envs", "metrics", "testing"},
+        {"vec_env", "policies", "safe_load"},  # the SB3 plugin layer
         {"controllers"},
-        {"vec_env", "policies"},  # the SB3 plugin layer
-        {"training", "train", "evaluate"},
+        {"training", "train", "evaluate", "checkpoints"},
         {"bench", "benchmarks"},
     )
 )

@@ -20,6 +20,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from sb3_mavsn.checks import is_integer
 from sb3_mavsn.sim import raycast
 from sb3_mavsn.world.camera import direction_table, pixel_directions
 from sb3_mavsn.world.catalog import TEXTURES
@@ -108,7 +109,7 @@ class Renderer:
         for name, value in (("width", width), ("height", height)):
             if not isinstance(value, int | np.integer) or not 8 <= value <= 2048:
                 raise ValueError(f"{name} is {value!r}; expected an integer number of pixels in 8..2048")
-        if isinstance(view_cache, bool) or not isinstance(view_cache, int | np.integer) or view_cache < 0:
+        if not is_integer(view_cache) or view_cache < 0:
             raise ValueError(f"view_cache is {view_cache!r}; expected a non-negative integer")
         self.scene = scene
         self.width, self.height = int(width), int(height)
