@@ -21,10 +21,11 @@ import csv
 import io
 import json
 import math
+import multiprocessing
 import os
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
 import numpy as np
@@ -32,6 +33,7 @@ from tqdm import tqdm
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.checks import is_int
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.controllers import CONTROLLERS, Controller, make_controller
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
@@ -197,6 +199,43 @@ def run_episode(env: object, controller: Controller, task_index: int, seed: int)
     return bool(info["success"]), int(info["episode_steps"])
 
 
+@dataclass(frozen=True)
+class ControllerSpec:
+    """What drives the agents, as plain data, so that worker processes can rebuild it.
+
+    :param controller: a reference controller's name (:data:`~sb3_mavsn.controllers.CONTROLLERS`).
+    :param model: a model file or ``"pretrained"`` (see :func:`load_model`); not with ``controller``.
+    :param deterministic: with ``model``: argmax actions.
+    :param trust_model: with ``model``: let SB3 unpickle a ``.zip``.
+    :param env_id: the id the model is read for.
+    :param options: the env options the model is read for, as sorted ``(key, value)`` pairs.
+    """
+
+    controller: str | None = None
+    model: str | None = None
+    deterministic: bool = False
+    trust_model: bool = False
+    env_id: str = "MAVSN-v0"
+    options: tuple[tuple[str, object], ...] = ()
+    _model: object = field(default=None, compare=False, repr=False)
+
+    def __call__(self, config: object) -> Controller:
+        """The controller for an env with ``config``."""
+        if self.model is None:
+            return make_controller(self.controller or "frontier", config)  # type: ignore[arg-type]
+        return PolicyController(self.loaded_model(), self.deterministic)
+
+    def loaded_model(self) -> object:
+        """The model, loaded on first use by this spec (each worker process loads its own)."""
+        if self._model is None:
+            model = load_model(self.model, self.trust_model, self.env_id, **dict(self.options))  # type: ignore[arg-type]
+            object.__setattr__(self, "_model", model)
+        return self._model
+
+    def __getstate__(self) -> dict[str, object]:
+        return {**self.__dict__, "_model": None}
+
+
 def evaluate(
     env_id: str,
     controller_factory: Callable[[object], Controller],
@@ -205,19 +244,63 @@ def evaluate(
     episodes: int = 50,
     seed: int = 0,
     progress: bool = True,
+    workers: int = 1,
     **options: object,
 ) -> list[EpisodeRecord]:
-    """Run every (objects, N) cell on the same tasks; N = 1 always runs (EI needs it)."""
+    """Run every (objects, N) cell on the same tasks; N = 1 always runs (EI needs it).
+
+    :param workers: processes the tasks of a cell are split over. Every episode's seed depends on
+        its task only, so the records equal those of ``workers=1``; the factory must then pickle
+        (a :class:`ControllerSpec`).
+    :raises ValueError: for ``workers < 1``.
+    """
+    if not is_int(workers) or workers < 1:
+        raise ValueError(f"workers is {workers!r}; expected a positive integer")
     records = []
     counts = sorted({1, *agents})
-    for objects_set in objects:
-        for n in counts:
-            env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
-            controller = controller_factory(env.config)
-            indices = task_indices(env.num_tasks, episodes)
-            records += run_tasks(env, controller, indices, seed, progress)
-            env.close()
+    pool = None if workers == 1 else multiprocessing.get_context("spawn").Pool(workers, initializer=_one_thread)
+    try:
+        for objects_set in objects:
+            for n in counts:
+                env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+                indices = task_indices(env.num_tasks, episodes)
+                if pool is None:
+                    records += run_tasks(env, controller_factory(env.config), indices, seed, progress)
+                else:
+                    chunks = [list(c) for c in np.array_split(indices, workers) if len(c)]
+                    jobs = [(env_id, n, objects_set, options, controller_factory, c, seed) for c in chunks]
+                    records += [r for chunk in pool.starmap(_run_chunk, jobs) for r in chunk]
+                env.close()
+    finally:
+        if pool is not None:
+            pool.close()
+            pool.join()
     return records
+
+
+def _one_thread() -> None:
+    """Worker start: one torch thread per process, so that the workers do not fight over cores."""
+    os.environ["OMP_NUM_THREADS"] = "1"
+    import torch
+
+    torch.set_num_threads(1)
+
+
+def _run_chunk(
+    env_id: str,
+    n: int,
+    objects_set: str,
+    options: dict[str, object],
+    factory: Callable[[object], Controller],
+    indices: list[int],
+    seed: int,
+) -> list[EpisodeRecord]:
+    """One worker's share of a cell (see :func:`evaluate`)."""
+    env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+    try:
+        return run_tasks(env, factory(env.config), [int(i) for i in indices], seed)
+    finally:
+        env.close()
 
 
 def run_tasks(
@@ -361,6 +444,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
     parser.add_argument("--episodes", type=int, default=50, help="tasks per (objects, N) cell")
     parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument(
+        "--workers", type=int, default=1, help="processes the tasks are split over (same results as 1)"
+    )
     parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options, e.g. sharing=central")
     args = parser.parse_args(argv)
@@ -375,27 +461,23 @@ def main(argv: list[str] | None = None) -> int:
     if args.trust_model and args.model is None:
         raise ValueError("--trust-model applies to --model; no --model was given")
     options = parse_options(args.set)
+    if not 1 <= args.workers <= 64:
+        raise ValueError(f"--workers {args.workers} is out of range; expected 1..64")
     if args.model is not None:
-        model = load_model(args.model, args.trust_model, args.env, **options)
-        check_model_fits(model, args.env, **options)
+        spec = ControllerSpec(
+            model=args.model,
+            deterministic=args.deterministic,
+            trust_model=args.trust_model,
+            env_id=args.env,
+            options=tuple(sorted(options.items())),
+        )
+        check_model_fits(spec.loaded_model(), args.env, **options)
         method = os.path.basename(args.model)
-
-        def factory(config: object) -> Controller:
-            return PolicyController(model, args.deterministic)
     else:
+        spec = ControllerSpec(controller=args.controller)
         method = args.controller or "frontier"
-
-        def factory(config: object) -> Controller:
-            return make_controller(method, config)  # type: ignore[arg-type]
-
     records = evaluate(
-        args.env,
-        factory,
-        args.agents,
-        args.objects,
-        args.episodes,
-        args.seed,
-        **options,
+        args.env, spec, args.agents, args.objects, args.episodes, args.seed, workers=args.workers, **options
     )
     summary = summarise(records, sorted(set(args.agents)))
     print(markdown_table(summary, method))

@@ -12,7 +12,15 @@ from sb3_mavsn import evaluate
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import FrontierController, make_controller
 from sb3_mavsn.envs.config import EnvConfig
-from sb3_mavsn.evaluate import EpisodeRecord, PolicyController, main, summarise, task_indices, write_results
+from sb3_mavsn.evaluate import (
+    ControllerSpec,
+    EpisodeRecord,
+    PolicyController,
+    main,
+    summarise,
+    task_indices,
+    write_results,
+)
 
 FAST = ["--set", "codec=raw"]
 
@@ -175,3 +183,15 @@ def test_compare_prints_one_table_of_earlier_results(tmp_path: Path, capsys: pyt
     (tmp_path / "bad.json").write_text("{}")
     assert run_cli(main, ["--compare", str(tmp_path / "bad.json")]) == 2
     assert "bad.json" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("spec", [ControllerSpec(controller="frontier"), ControllerSpec(model="pretrained")])
+def test_two_workers_give_the_records_of_one(spec: ControllerSpec) -> None:
+    one = evaluate.evaluate("MAVSN-v0", spec, [1, 2], episodes=3, seed=5, progress=False)
+    two = evaluate.evaluate("MAVSN-v0", spec, [1, 2], episodes=3, seed=5, progress=False, workers=2)
+    assert one == two and len(one) == 6
+
+
+def test_workers_must_be_positive() -> None:
+    with pytest.raises(ValueError, match="workers is 0"):
+        evaluate.evaluate("MAVSN-v0", ControllerSpec(), [1], episodes=1, workers=0)
