@@ -111,21 +111,38 @@ class SeededSB3VecEnv(SB3VecEnvWrapper):
         return [getattr(env, method_name)(*args, **kwargs) for env in self._slot_envs(indices)]
 
 
-def make_vec_env(env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | None = None, **options: Any) -> VecEnv:
+def in_process_vec_env(env_id: str, num_agents: int, n_envs: int, options: dict[str, Any]) -> SeededSB3VecEnv:
+    """``n_envs`` copies in this process, unmonitored (what a :class:`~sb3_mavsn.vec_workers.WorkerVecEnv`
+    worker runs for its block)."""
+    par_env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
+    markov = FinalInfoMarkovVectorEnv(par_env)
+    return SeededSB3VecEnv(supersuit.concat_vec_envs_v1(markov, n_envs, num_cpus=0, base_class="gymnasium"))
+
+
+def make_vec_env(
+    env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | None = None, workers: int = 0, **options: Any
+) -> VecEnv:
     """``n_envs`` copies of ``env_id`` with ``num_agents`` agents each as one monitored SB3 ``VecEnv``.
 
-    The VecEnv has ``num_agents * n_envs`` slots that share one policy. Copies run in this
-    process (deterministic; SuperSuit's multiprocessing is left out).
+    The VecEnv has ``num_agents * n_envs`` slots that share one policy. With ``workers = 0`` the
+    copies run in this process; with ``workers = k`` they run in ``k`` worker processes
+    (:class:`~sb3_mavsn.vec_workers.WorkerVecEnv`), with the same slots, seeds and results.
 
     :param seed: seeds the first reset (copy ``i`` gets ``seed + i``); ``PPO(seed=...)`` works too.
-    :raises ValueError: for an unknown id or option, a bad value, or ``n_envs < 1``.
+    :param workers: worker processes, 0 .. ``n_envs``.
+    :raises ValueError: for an unknown id or option, a bad value, ``n_envs < 1`` or a bad ``workers``.
     """
     if not is_int(n_envs) or n_envs < 1:
         raise ValueError(f"n_envs is {n_envs!r}; expected a positive integer")
-    par_env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-    markov = FinalInfoMarkovVectorEnv(par_env)
-    concat = supersuit.concat_vec_envs_v1(markov, n_envs, num_cpus=0, base_class="gymnasium")
-    vec = SeededSB3VecEnv(concat)
+    if not is_int(workers) or not 0 <= workers <= n_envs:
+        raise ValueError(f"workers is {workers!r}; expected 0 (this process) .. n_envs ({n_envs})")
+    if workers:
+        sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).close()  # bad options fail here, in one line
+        from sb3_mavsn.vec_workers import WorkerVecEnv
+
+        vec: VecEnv = WorkerVecEnv(env_id, num_agents, n_envs, workers, options)
+    else:
+        vec = in_process_vec_env(env_id, num_agents, n_envs, options)
     if seed is not None:
         vec.seed(seed)
     return PicklableVecMonitor(vec)

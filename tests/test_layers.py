@@ -29,7 +29,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         {"comm"},
         {"planning"},
         {"envs", "metrics", "testing"},
-        {"vec_env", "policies", "safe_load"},  # the SB3 plugin layer
+        {"vec_env", "vec_workers", "policies", "safe_load"},  # the SB3 plugin layer
         {"controllers"},
         {"training", "train", "evaluate", "checkpoints"},
         {"bench", "benchmarks"},

@@ -153,3 +153,38 @@ def test_a_vec_env_pickles_mid_episode_and_the_copy_steps_like_the_original() ->
         assert all(np.array_equal(obs[key], obs2[key]) for key in obs)
         assert np.array_equal(rewards, rewards2) and np.array_equal(dones, dones2)
         assert [info["pose"] for info in infos] == [info["pose"] for info in infos2]
+
+
+def _trajectory(workers: int) -> list:
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=2, n_envs=3, seed=4, workers=workers, codec="raw")
+    rng = np.random.default_rng(0)
+    try:
+        out = [vec.reset()]
+        for _ in range(6):
+            observations, rewards, dones, infos = vec.step(rng.integers(vec.action_space.n, size=vec.num_envs))
+            out.append((observations, rewards, dones, [i.get("episode_steps") for i in infos]))
+        out.append(vec.get_attr("task_index"))
+        out.append(vec.env_method("teacher_subgoal", "agent_1", indices=[1, 4]))
+        return out
+    finally:
+        vec.close()
+
+
+def test_worker_processes_give_the_slots_and_results_of_one_process() -> None:
+    def same(a: object, b: object) -> bool:
+        if isinstance(a, dict):
+            return a.keys() == b.keys() and all(same(a[k], b[k]) for k in a)  # type: ignore[union-attr]
+        if isinstance(a, list | tuple):
+            return len(a) == len(b) and all(same(x, y) for x, y in zip(a, b, strict=True))  # type: ignore[arg-type]
+        if isinstance(a, np.ndarray):
+            return np.array_equal(a, b)
+        return a == b
+
+    one, two = _trajectory(0), _trajectory(2)
+    assert same(one, two)
+    assert len(one[-2]) == 6 and len(one[-1]) == 2
+
+
+def test_workers_out_of_range_are_a_clear_error() -> None:
+    with pytest.raises(ValueError, match="workers is 3"):
+        sb3_mavsn.make_vec_env("MAVSN-v0", n_envs=2, workers=3)
