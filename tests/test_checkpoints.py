@@ -183,7 +183,9 @@ def test_twenty_random_sigkills_lose_no_step_before_the_last_checkpoint(tmp_path
         trained.append(newest - start)
         start = timesteps
     _kill(process)
-    print(f"\n{len(lost)} SIGKILLs; decisions checkpointed between kills: {trained}; kills that left a listed "
-          f"checkpoint unwritten: {skipped}; decisions lost before the last checkpoint: {lost}; kills losing any: "
-          f"{sum(n > 0 for n in lost)}")  # fmt: skip
+    print(
+        f"\n{len(lost)} SIGKILLs; decisions checkpointed between kills: {trained}; resumes that skipped a listed "
+        f"checkpoint a kill left unwritten: {skipped}; decisions lost before the last checkpoint: {lost}; "
+        f"kills losing any: {sum(n > 0 for n in lost)}"
+    )
     assert lost == [0] * 20
