@@ -1,4 +1,4 @@
-"""Reference high-level controllers, usable on every registered id (no learning).
+"""High-level controllers, usable on every registered id: two reference ones (no learning) and trained policies.
 
 - :class:`RandomController`: a uniformly random action (a random sub-goal in ``subgoal``
   mode, a random primitive action in ``primitive`` mode: the paper's Random baseline).
@@ -7,12 +7,14 @@
   nearest such cell; otherwise for the nearest frontier cell (explored, not occupied, next
   to an unexplored cell). A sub-goal the agent made no progress towards is not chosen again.
   Needs ``observation="map"`` and ``action_mode="subgoal"``.
+- :class:`PolicyController`: a trained policy (SB3 model or a shipped policy file) as a controller.
 
 A controller maps one agent's observation to an action; ``reset`` starts a new episode.
 """
 
 from __future__ import annotations
 
+import os
 from typing import Any, Protocol
 
 import numpy as np
@@ -93,6 +95,46 @@ class FrontierController:
             return None
         d2 = (cells[:, 0] - here[0]) ** 2 + (cells[:, 1] - here[1]) ** 2
         return int(flat[np.lexsort((flat, d2))[0]])
+
+
+class PolicyController:
+    """A trained SB3 model as a controller: each agent's action drawn from the policy.
+
+    Actions are sampled, from a generator seeded by :meth:`reset`, so an episode is the same
+    for the same seed. Sampling is the default because the policy has no memory: its argmax
+    sub-goal changes little between decisions, so deterministic agents keep walking to the
+    same cell (the shipped policy: SR 80.0 / SPL 50.2 deterministic, 93.3 / 51.2 sampled, on 60
+    known-object rooms test tasks with N = 3).
+
+    :param model: the model, or what :func:`~sb3_mavsn.models.load_model` takes (a ``.pt`` or
+        ``.zip`` path or ``"pretrained"``).
+    :param deterministic: take the most probable action instead.
+    """
+
+    def __init__(self, model: object, deterministic: bool = False) -> None:
+        if isinstance(model, str | os.PathLike):
+            from sb3_mavsn.models import load_model
+
+            model = load_model(model)
+        self.model = model
+        self.deterministic = deterministic
+        self._rng = np.random.default_rng()
+
+    def reset(self, seed: int | None = None) -> None:
+        """Seed the action sampling for the next episode."""
+        self._rng = np.random.default_rng(seed)
+
+    def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
+        if self.deterministic:
+            action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
+            return int(action)
+        import torch
+
+        policy = self.model.policy  # type: ignore[attr-defined]
+        tensor, _ = policy.obs_to_tensor(observation)
+        with torch.no_grad():
+            probs = policy.get_distribution(tensor).distribution.probs[0].double().numpy()
+        return int(self._rng.choice(len(probs), p=probs / probs.sum()))
 
 
 CONTROLLERS: dict[str, Any] = {"random": RandomController, "frontier": FrontierController}

@@ -35,15 +35,11 @@ import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.checks import is_int
 from sb3_mavsn.cli import parse_options, run_cli
-from sb3_mavsn.controllers import CONTROLLERS, Controller, make_controller
+from sb3_mavsn.controllers import CONTROLLERS, Controller, PolicyController, make_controller
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
+from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps
-
-PRETRAINED = "pretrained"
-"""The ``--model`` name of the shipped policy."""
-PRETRAINED_MODEL = Path(__file__).resolve().parent / "policies" / "weights" / "pretrained_ppo.pt"
-"""The shipped trained policy, a :mod:`sb3_mavsn.safe_load` policy file (``python -m sb3_mavsn.policies.shipping``)."""
 
 
 @dataclass(frozen=True)
@@ -65,94 +61,6 @@ def task_indices(num_tasks: int, episodes: int) -> list[int]:
     if episodes < 1:
         raise ValueError(f"episodes is {episodes!r}; expected at least 1")
     return sorted({int(i) for i in np.linspace(0, num_tasks - 1, min(episodes, num_tasks)).round()})
-
-
-class PolicyController:
-    """A trained SB3 model as a controller: each agent's action drawn from the policy.
-
-    Actions are sampled, from a generator seeded by :meth:`reset`, so an episode is the same
-    for the same seed. Sampling is the default because the policy has no memory: its argmax
-    sub-goal changes little between decisions, so deterministic agents keep walking to the
-    same cell (the shipped policy: SR 80.0 / SPL 50.2 deterministic, 93.3 / 51.2 sampled, on 60
-    known-object rooms test tasks with N = 3).
-
-    :param model: the model, or what :func:`load_model` takes (a ``.pt`` or ``.zip`` path or ``"pretrained"``).
-    :param deterministic: take the most probable action instead.
-    """
-
-    def __init__(self, model: object, deterministic: bool = False) -> None:
-        self.model = load_model(model) if isinstance(model, str | os.PathLike) else model
-        self.deterministic = deterministic
-        self._rng = np.random.default_rng()
-
-    def reset(self, seed: int | None = None) -> None:
-        """Seed the action sampling for the next episode."""
-        self._rng = np.random.default_rng(seed)
-
-    def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
-        if self.deterministic:
-            action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
-            return int(action)
-        import torch
-
-        policy = self.model.policy  # type: ignore[attr-defined]
-        tensor, _ = policy.obs_to_tensor(observation)
-        with torch.no_grad():
-            probs = policy.get_distribution(tensor).distribution.probs[0].double().numpy()
-        return int(self._rng.choice(len(probs), p=probs / probs.sum()))
-
-
-def load_model(
-    path: str | os.PathLike[str], trust: bool = False, env_id: str = "MAVSN-v0", **options: object
-) -> object:
-    """Load a policy on the CPU: ours (``.pt``) or a PPO/A2C ``.zip`` saved by ``sb3_mavsn.train``.
-
-    ``"pretrained"`` names the policy shipped in the package (:data:`PRETRAINED_MODEL`). Nothing
-    in the file is unpickled (:mod:`sb3_mavsn.safe_load`; a ``.zip`` is read for the spaces of
-    ``env_id`` with ``options``) unless ``trust``: then a ``.zip`` goes to SB3's own loader,
-    which unpickles, and so can run code from, the file.
-
-    :raises ValueError: for a missing file, one that cannot be read, or one that needs unpickling without ``trust``.
-    """
-    import zipfile
-
-    from stable_baselines3 import A2C, PPO
-
-    from sb3_mavsn.safe_load import load_policy_file, load_sb3_zip
-
-    path = os.fspath(path)
-    if path == PRETRAINED:
-        if not PRETRAINED_MODEL.is_file():
-            raise ValueError(
-                f"the shipped pretrained policy {str(PRETRAINED_MODEL)!r} is missing; "
-                "ship one with python -m sb3_mavsn.policies.shipping"
-            )
-        path = str(PRETRAINED_MODEL)
-    if not os.path.isfile(path):
-        raise ValueError(f"model file {path!r} does not exist")
-    if path.endswith(".pt"):
-        return load_policy_file(path)
-    if not zipfile.is_zipfile(path):
-        raise ValueError(f"model file {path!r} is not an SB3 .zip (corrupted or another format)")
-    if not trust:
-        given = f" with options {options}" if options else ""
-        return load_sb3_zip(path, *env_spaces(env_id, **options), f"{env_id}{given}")
-    errors = []
-    for algo in (PPO, A2C):
-        try:
-            return algo.load(path, device="cpu")
-        except Exception as exc:
-            errors.append(f"{algo.__name__}: {type(exc).__name__}")
-    raise ValueError(f"model file {path!r} could not be loaded ({', '.join(errors)})")
-
-
-def env_spaces(env_id: str, **options: object) -> tuple[object, object]:
-    """The observation and action spaces of one agent of ``env_id`` with ``options``."""
-    env = sb3_mavsn.parallel_env(env_id, split="test", **options)
-    agent = env.possible_agents[0]
-    found = env.observation_space(agent), env.action_space(agent)
-    env.close()
-    return found
 
 
 def check_model_fits(model: object, env_id: str, **options: object) -> None:

@@ -16,7 +16,7 @@ Two formats are read:
   with ``torch.load(weights_only=True)``. A file that needs unpickling (pickled policy
   arguments, another policy class, a pickled entry SB3 does not write) is refused.
 
-``sb3_mavsn.evaluate.load_model`` picks the loader (``trust=True`` / ``--trust-model`` is
+``sb3_mavsn.models.load_model`` picks the loader (``trust=True`` / ``--trust-model`` is
 SB3's own, unpickling, loader); ``docs/security.md`` says what each one trusts.
 """
 

@@ -11,6 +11,7 @@ processes do not fight over cores.
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing
 import os
 from collections.abc import Sequence
@@ -162,6 +163,11 @@ class WorkerVecEnv(VecEnv):
             remote.recv()
             process.join(timeout=30)
         self._closed = True
+
+    def __del__(self) -> None:
+        if getattr(self, "_remotes", None) is not None and not getattr(self, "_closed", True):
+            with contextlib.suppress(OSError, EOFError):  # the workers are gone already (shutdown)
+                self.close()
 
     def __getstate__(self) -> dict[str, Any]:
         raise TypeError("a WorkerVecEnv holds worker processes and cannot be pickled; pickle a make_vec_env(workers=0)")

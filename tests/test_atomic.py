@@ -9,7 +9,7 @@ import pytest
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.train import main
+from sb3_mavsn.training.train import main
 
 
 def test_a_failed_write_keeps_the_old_file_and_leaves_no_temporary(

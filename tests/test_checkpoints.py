@@ -19,10 +19,10 @@ import pytest
 import torch
 from stable_baselines3 import PPO
 
-from sb3_mavsn.checkpoints import FOLDER, MANIFEST, latest_good, read_manifest, restore, save_checkpoint
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.policies import MAVSNPolicy
-from sb3_mavsn.train import main
+from sb3_mavsn.training.checkpoints import FOLDER, MANIFEST, latest_good, read_manifest, restore, save_checkpoint
+from sb3_mavsn.training.train import main
 
 OPTIONS = {"codec": "raw", "max_steps": 12}
 CONFIG = "MAVSN-v0:\n  n_steps: 8\n  batch_size: 8\n  n_epochs: 1\n  learning_rate: 0.0001\n"

@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 import sb3_mavsn
-from sb3_mavsn import evaluate
+from sb3_mavsn import evaluate, models
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import FrontierController, make_controller
 from sb3_mavsn.envs.config import EnvConfig
@@ -139,7 +139,7 @@ def test_missing_shipped_policy_is_a_one_line_error(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
     missing = tmp_path / "pretrained_ppo.pt"
-    monkeypatch.setattr(evaluate, "PRETRAINED_MODEL", missing)
+    monkeypatch.setattr(models, "PRETRAINED_MODEL", missing)
     with pytest.raises(ValueError, match="shipped pretrained policy"):
         PolicyController("pretrained")
     assert run_cli(main, ["--model", "pretrained", "--episodes", "1"]) == 2

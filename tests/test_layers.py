@@ -29,9 +29,9 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         {"comm"},
         {"planning"},
         {"envs", "metrics", "testing"},
-        {"vec_env", "vec_workers", "policies", "safe_load"},  # the SB3 plugin layer
+        {"vec_env", "vec_workers", "policies", "safe_load", "models"},  # the SB3 plugin layer
         {"controllers"},
-        {"training", "train", "evaluate", "checkpoints"},
+        {"training", "train", "evaluate"},
         {"bench", "benchmarks"},
     )
 )

@@ -20,10 +20,12 @@ from gymnasium import spaces
 from stable_baselines3 import A2C, PPO
 
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.evaluate import PRETRAINED_MODEL, load_model, main
+from sb3_mavsn.evaluate import main
+from sb3_mavsn.models import PRETRAINED_MODEL, load_model
 from sb3_mavsn.policies import MAVSNPolicy
 from sb3_mavsn.safe_load import build_space, describe_space, policy_file_bytes, read_sb3_zip
-from sb3_mavsn.train import train
+from sb3_mavsn.training.config import TrainConfig
+from sb3_mavsn.training.train import train
 
 OLD_SHIPPED_ZIP = Path(__file__).parent / "policies" / "data" / "pretrained_ppo_sb3.zip"
 """The shipped policy as the SB3 zip it was before it became a policy file."""
@@ -102,8 +104,10 @@ def test_zips_saved_by_train_load_without_unpickling_and_act_the_same(algo: str,
     batch = "  batch_size: 8\n" if algo == "ppo" else ""
     config.write_text(f"MAVSN-v0:\n  n_steps: 8\n{batch}  learning_rate: 0.001\n")
     train(
-        algo, "MAVSN-v0", 1, 16, n_envs=1, config=str(config), out=str(tmp_path), checkpoint_every=8, eval_every=0,
-        progress=False, options=OPTIONS,
+        TrainConfig(
+            algo=algo, env_id="MAVSN-v0", num_agents=1, timesteps=16, n_envs=1, config=str(config), out=str(tmp_path),
+            checkpoint_every=8, eval_every=0, progress=False, options=OPTIONS,
+        )
     )  # fmt: skip
     trusted = {"ppo": PPO, "a2c": A2C}[algo].load(tmp_path / "model.zip", device="cpu")
     _assert_same_policy(trusted, load_model(tmp_path / "model.zip", **OPTIONS), _observations(4, **OPTIONS))

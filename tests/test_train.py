@@ -6,13 +6,15 @@ import json
 from pathlib import Path
 
 import pytest
+import torch
 from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 
-from sb3_mavsn.checkpoints import latest_good
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.policies import MAVSNPolicy, SpatialMAVSNPolicy
-from sb3_mavsn.train import load_hyperparameters, main, resolve_policy
+from sb3_mavsn.training.checkpoints import latest_good
+from sb3_mavsn.training.config import TrainConfig
+from sb3_mavsn.training.train import load_hyperparameters, main, resolve_policy
 
 TINY = ["--agents", "2", "--n-envs", "1", "--set", "codec=raw", "max_steps=12", "--config", "{config}"]
 
@@ -116,3 +118,29 @@ def test_bad_policy_name_is_a_one_line_error(name: str, tmp_path: Path, capsys: 
     assert run_cli(main, ["--timesteps", "8", "--config", str(config), "--out", str(tmp_path / "run")]) == 2
     err = capsys.readouterr().err.strip()
     assert repr(name) in err and "\n" not in err
+
+
+def _weights(folder: Path) -> dict:
+    return PPO.load(folder / "model.zip", device="cpu").policy.state_dict()
+
+
+def test_training_in_worker_processes_is_reproducible_and_equals_one_process(tmp_path: Path, tiny_config: str) -> None:
+    runs = {}
+    for name, workers in (("a", "2"), ("b", "2"), ("local", "0")):
+        argv = _argv(tmp_path / name, tiny_config, "--workers", workers, "--eval-every", "0")
+        argv[argv.index("--n-envs") + 1] = "2"
+        assert run_cli(main, argv) == 0
+        runs[name] = _weights(tmp_path / name)
+        assert json.loads((tmp_path / name / "run.json").read_text())["workers"] == int(workers)
+    for other in ("b", "local"):
+        assert all(torch.equal(runs["a"][k], runs[other][k]) for k in runs["a"]), other
+
+
+def test_train_config_is_built_by_keyword_and_names_bad_flags() -> None:
+    with pytest.raises(TypeError):
+        TrainConfig("ppo")  # type: ignore[misc]
+    with pytest.raises(ValueError, match="--workers is 3"):
+        TrainConfig(n_envs=2, workers=3)
+    assert TrainConfig(n_envs=4).worker_processes(2) == 2
+    assert TrainConfig(n_envs=1).worker_processes(2) == 0
+    assert TrainConfig(n_envs=3, workers=0).worker_processes(2) == 0

@@ -102,7 +102,7 @@ class DistanceFields:
     def nearest_target_point(self, gx: int, gz: int) -> tuple[int, int] | None:
         """The free grid point nearest (geodesically) to ``(gx, gz)`` from which an unfound target is near.
 
-        Privileged (it reads the real scene): the teacher of :mod:`sb3_mavsn.policies.imitation`.
+        Privileged (it reads the real scene): the teacher of :mod:`sb3_mavsn.training.imitation`.
         ``None`` when every target is found or none can be reached.
         """
         sources = self._sources(self._remaining)

@@ -1,4 +1,4 @@
-"""The privileged teacher of :mod:`sb3_mavsn.policies.imitation`: a sub-goal chosen on the real
+"""The privileged teacher of :mod:`sb3_mavsn.training.imitation`: a sub-goal chosen on the real
 scene, never an observation.
 
 It names the cell holding the centre of the unfound target instance the agent reaches first

@@ -13,8 +13,8 @@ from stable_baselines3 import PPO
 import sb3_mavsn
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.policies import SpatialMAVSNPolicy
-from sb3_mavsn.policies.imitation import _discounted, clone, collect_demonstrations, imitate
-from sb3_mavsn.train import main
+from sb3_mavsn.training.imitation import _discounted, clone, collect_demonstrations, imitate
+from sb3_mavsn.training.train import main
 
 SHORT = {"max_steps": 30, "task_range": (0, 50)}
 
@@ -107,7 +107,7 @@ def test_imitate_rejects_zero_rounds(model: PPO) -> None:
 
 
 def test_imitate_rejects_zero_epochs_before_collecting(model: PPO, monkeypatch: pytest.MonkeyPatch) -> None:
-    import sb3_mavsn.policies.imitation as imitation
+    import sb3_mavsn.training.imitation as imitation
 
     monkeypatch.setattr(imitation, "collect_demonstrations", lambda *a, **k: pytest.fail("collected first"))
     with pytest.raises(ValueError, match="epochs is 0"):

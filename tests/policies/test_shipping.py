@@ -13,9 +13,10 @@ import torch
 from stable_baselines3 import PPO
 
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.evaluate import load_model
-from sb3_mavsn.policies.shipping import CARD, main, model_card, ship
-from sb3_mavsn.train import train
+from sb3_mavsn.models import load_model
+from sb3_mavsn.training.config import TrainConfig
+from sb3_mavsn.training.shipping import CARD, main, model_card, ship
+from sb3_mavsn.training.train import train
 
 OPTIONS = {"codec": "raw", "max_steps": 12}
 COMMAND = "OMP_NUM_THREADS=1 python -m sb3_mavsn.train --agents 1 --timesteps 128 --seed 3"
@@ -28,8 +29,10 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     config = folder / "tiny.yml"
     config.write_text("MAVSN-v0:\n  n_steps: 32\n  batch_size: 32\n  n_epochs: 1\n  learning_rate: 0.0001\n")
     train(
-        "ppo", "MAVSN-v0", 1, 128, seed=3, n_envs=1, config=str(config), out=str(folder), checkpoint_every=10**6,
-        eval_every=0, progress=False, options=OPTIONS, command=COMMAND,
+        TrainConfig(
+            algo="ppo", env_id="MAVSN-v0", num_agents=1, timesteps=128, seed=3, n_envs=1, config=str(config),
+            out=str(folder), checkpoint_every=10**6, eval_every=0, progress=False, options=OPTIONS, command=COMMAND,
+        )
     )  # fmt: skip
     return folder
 

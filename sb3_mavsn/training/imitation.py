@@ -38,7 +38,7 @@ from torch.nn import functional
 
 import sb3_mavsn
 from sb3_mavsn.checks import is_int
-from sb3_mavsn.evaluate import PolicyController
+from sb3_mavsn.controllers import PolicyController
 
 
 @dataclass(frozen=True)

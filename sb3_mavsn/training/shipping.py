@@ -1,9 +1,9 @@
-"""``python -m sb3_mavsn.policies.shipping``: ship a trained policy inside the package, with its model card.
+"""``python -m sb3_mavsn.training.shipping``: ship a trained policy inside the package, with its model card.
 
 Example::
 
-    python -m sb3_mavsn.policies.shipping --model runs/ppo/model.zip
-    python -m sb3_mavsn.policies.shipping --model runs/ppo/checkpoints/model_000020160.zip \\
+    python -m sb3_mavsn.training.shipping --model runs/ppo/model.zip
+    python -m sb3_mavsn.training.shipping --model runs/ppo/checkpoints/model_000020160.zip \\
         --command "python -m sb3_mavsn.train --agents 3 --out runs/ppo" --wall-time 1234 --notes results.md
 
 The PPO/A2C zip is loaded on the CPU with SB3's loader, which unpickles it: ship only your own
@@ -39,9 +39,9 @@ from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import parse_options, run_cli
-from sb3_mavsn.evaluate import PRETRAINED, PRETRAINED_MODEL, load_model
+from sb3_mavsn.models import PRETRAINED, PRETRAINED_MODEL, load_model
 from sb3_mavsn.safe_load import policy_file_bytes, policy_from_payload
-from sb3_mavsn.train import RUN_RECORD, build_parser, read_run_record
+from sb3_mavsn.training.train import RUN_RECORD, build_parser, read_run_record
 
 CARD = "MODEL_CARD.md"
 CHECK_OBSERVATIONS = 32
@@ -135,8 +135,8 @@ def model_card(
         "",
         f"`{PRETRAINED_MODEL.name}` is the policy of a Stable-Baselines3 {algo} model: one `{policy}` shared",
         "by every agent, saved without pickle (weights and JSON metadata, `sb3_mavsn.safe_load`) by",
-        "`python -m sb3_mavsn.policies.shipping`; the optimizer state is not shipped. Load it with",
-        f'`python -m sb3_mavsn.evaluate --model {PRETRAINED}`, `sb3_mavsn.evaluate.load_model("{PRETRAINED}")`',
+        "`python -m sb3_mavsn.training.shipping`; the optimizer state is not shipped. Load it with",
+        f'`python -m sb3_mavsn.evaluate --model {PRETRAINED}`, `sb3_mavsn.models.load_model("{PRETRAINED}")`',
         f'or `PolicyController("{PRETRAINED}")`.',
         "",
         "## Training",
@@ -163,7 +163,7 @@ def model_card(
             "## Imitation warm start",
             "",
             "DAgger rounds of the privileged teacher before RL (`--imitate-decisions`, see",
-            "`sb3_mavsn/policies/imitation.py`); decisions so far, and the clone's fit after the round:",
+            "`sb3_mavsn/training/imitation.py`); decisions so far, and the clone's fit after the round:",
             "",
             "| round | decisions | action loss | value loss | accuracy |",
             "|---:|---:|---:|---:|---:|",
@@ -211,7 +211,7 @@ def ship(
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.policies.shipping", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.training.shipping", description=__doc__.splitlines()[0])
     parser.add_argument("--model", required=True, help="a run's model.zip or a checkpoint zip")
     parser.add_argument("--out", default=str(PRETRAINED_MODEL.parent), help="folder (default: the package's)")
     parser.add_argument("--command", default=None, help=f"the train command line (default: from {RUN_RECORD})")
