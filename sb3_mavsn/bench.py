@@ -1,8 +1,8 @@
 """``python -m sb3_mavsn.bench NAME [--json]``: print the project's throughput figures.
 
 Benchmarks run on one core (the process pins itself to a single CPU where the OS allows;
-``train`` uses every core),
-after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
+``train`` and ``evaluate`` use every core), after warm-up, and print one JSON object with
+``--json`` (else one ``key: value`` a line).
 
 - ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
 - ``miniworld``: MiniWorld-OneRoom's RGB-only 128x128 steps/s and ``sim``'s rooms figure in
@@ -10,16 +10,26 @@ after warm-up, and print one JSON object with ``--json`` (else one ``key: value`
 - ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
   nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents: oracle and learned segmentation
-  (raw maps), and oracle segmentation with the autoencoder codec.
+  (raw maps), oracle segmentation with the autoencoder codec, and the paper's setting (learned
+  segmentation and the autoencoder codec).
 - ``train``: PPO agent decisions/s end to end (3 agents x 2 copies, all cores) with the
   ``SpatialMAVSNPolicy`` of ``zoo_configs/ppo.yml`` and, as ``..._dense``, with ``MAVSNPolicy``.
+- ``evaluate``: episodes/s of the evaluate command on 2 worker processes: the frontier controller
+  (oracle) and the shipped policy in the paper's setting (learned segmentation, autoencoder).
+- ``all``: every benchmark above, one process each, as one JSON object keyed by name.
+
+Every figure set carries ``peak_rss_mib``: the peak resident memory of the benchmark's process
+or of its worker processes.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib.util
 import json
 import os
+import resource
+import subprocess
 import sys
 from collections.abc import Callable
 
@@ -82,15 +92,44 @@ def _train() -> dict:
     }
 
 
+def _evaluate() -> dict:
+    from sb3_mavsn.benchmarks.evaluate import evaluate_benchmark
+
+    return evaluate_benchmark()
+
+
+def _all() -> dict:
+    """Every benchmark, each in a process of its own (its own core pinning and peak RSS)."""
+    out = {}
+    for name in BENCHMARKS:
+        if name == "all" or (name == "miniworld" and importlib.util.find_spec("miniworld") is None):
+            continue
+        command = [sys.executable, "-m", "sb3_mavsn.bench", name, "--json"]
+        run = subprocess.run(command, capture_output=True, text=True, check=False)
+        if run.returncode != 0:
+            raise RuntimeError(f"bench {name} failed: {run.stderr.strip().splitlines()[-1:]}")
+        out[name] = json.loads(run.stdout.strip().splitlines()[-1])
+    return out
+
+
 BENCHMARKS: dict[str, Callable[[], dict]] = {
     "sim": _sim,
     "miniworld": _miniworld,
     "perception": _perception,
     "env": _env,
     "train": _train,
+    "evaluate": _evaluate,
+    "all": _all,
 }
-ALL_CORES = {"train"}
-"""Benchmarks measured on every core (the issue asks for PPO on 2 cores)."""
+ALL_CORES = {"train", "evaluate", "all"}
+"""Benchmarks measured on every core (PPO and evaluation on 2 cores; ``all`` pins per benchmark)."""
+
+
+def peak_rss_mib() -> float:
+    """Peak resident memory of this process and of its finished children, MiB (Linux reports KiB)."""
+    own = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    children = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss
+    return round(max(own, children) / 1024, 1)
 
 
 def pin_to_one_core() -> None:
@@ -111,6 +150,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.name not in ALL_CORES:
         pin_to_one_core()
     result = BENCHMARKS[args.name]()
+    if args.name != "all":
+        result["peak_rss_mib"] = peak_rss_mib()
     if args.json:
         print(json.dumps(result))
     else:
