@@ -230,36 +230,28 @@ def growth_per_thousand(records: list[dict[str, float]], warm_up: int = WARM_UP)
     return float(np.polyfit(x, y, 1)[0] * 1000)
 
 
-def soak(
-    episodes: int, seed: int = 0, replay_every: int = 10, rebuild_every: int = 240, report: Callable = print
-) -> dict[str, Any]:
+def soak(episodes: int, seed: int = 0, replay_every: int = 10, report: Callable = print) -> dict[str, Any]:
     """Fuzz ``episodes`` episodes, cycling through :data:`MODES`; RSS every :data:`RSS_EVERY` episodes.
 
-    One env per mode lives for ``rebuild_every`` episodes (then it is rebuilt with newly drawn
-    options); every ``replay_every``-th episode is replayed on its env and must repeat exactly.
-    Raises AssertionError at the first broken invariant; returns the RSS records and counts.
+    Every episode gets a new env with newly drawn options (so the memory alive at an RSS record
+    does not depend on which options a pool of envs happens to hold); every ``replay_every``-th
+    episode is replayed on its env after a reset and must repeat exactly. Raises AssertionError
+    at the first broken invariant; returns the RSS records and counts.
     """
     rng = np.random.default_rng(seed)
-
-    def draw_choice() -> dict[str, Any]:
-        return {key: values[int(rng.integers(len(values)))] for key, values in CHOICES.items()}
-
-    envs: dict[int, Any] = {}
     records, decisions, replays, start = [], 0, 0, time.perf_counter()
     for episode in range(episodes):
-        slot = episode % len(MODES)
-        if episode % rebuild_every < len(MODES):
-            envs[slot] = make_env(MODES[slot], draw_choice())
-        env = envs[slot]
+        mode = MODES[episode % len(MODES)]
+        env = make_env(mode, {key: values[int(rng.integers(len(values)))] for key, values in CHOICES.items()})
         spec = (int(rng.integers(2**31)), int(rng.integers(2**31)), TEACHER[int(rng.integers(len(TEACHER)))])
         digest, cycles = run_episode(env, *spec)
         decisions += cycles
         if episode % replay_every == 0:
-            assert run_episode(env, *spec) == (digest, cycles), (
-                f"episode {episode} {MODES[slot]} {env.config} did not replay"
-            )
+            assert run_episode(env, *spec) == (digest, cycles), f"episode {episode} {env.config} did not replay"
             replays += 1
+        env.close()
         if (episode + 1) % RSS_EVERY == 0:
+            del env
             gc.collect()
             elapsed = round(time.perf_counter() - start)
             record = {"episodes": episode + 1, "decisions": decisions, "rss_mib": round(_rss_mib(), 1), "s": elapsed}
