@@ -4,7 +4,8 @@ Benchmarks run on one core (the process pins itself to a single CPU where the OS
 ``train`` uses every core),
 after warm-up, and print one JSON object with ``--json`` (else one ``key: value`` a line).
 
-- ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family.
+- ``sim``: primitive agent-steps/s of 3 agents with full 128x128 rendering, per family, with
+  the simulator's view cache and (``..._no_view_cache``) without.
 - ``miniworld``: MiniWorld-OneRoom's RGB-only 128x128 steps/s and ``sim``'s rooms figure in
   the same run on the same core, with their ratio (needs ``pip install miniworld``).
 - ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
