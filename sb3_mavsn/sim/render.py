@@ -114,19 +114,22 @@ class _RayTables:
         self.tables = np.empty((0, 2, 3, width * height))
         self.rotations = np.empty((0, 3, 3))
 
-    def slot(self, yaw_deg: float, horizon_deg: float) -> int:
-        """Index of an orientation in :attr:`tables`, adding it on first use."""
-        key = (yaw_deg, horizon_deg)
-        found = self.slots.get(key)
-        if found is not None:
-            return found
-        if len(self.slots) >= self.MAX_SLOTS:
+    def slots_of(self, orientations: Sequence[tuple[float, float]]) -> np.ndarray:
+        """Indices of orientations ``(yaw, horizon)`` in :attr:`tables`, adding new ones.
+
+        A full stack starts over *before* any of them is looked up, so all indices of one
+        call refer to the same stack.
+        """
+        keys = [(float(yaw), float(horizon)) for yaw, horizon in orientations]
+        if len(self.slots) + sum(key not in self.slots for key in set(keys)) > self.MAX_SLOTS:
             self.__init__(self.width, self.height)
-        dirs, inv, rotation = direction_table(self.width, self.height, yaw_deg, horizon_deg)
-        self.tables = np.concatenate([self.tables, np.stack([dirs.T, inv.T])[None]])
-        self.rotations = np.concatenate([self.rotations, rotation[None]])
-        self.slots[key] = len(self.slots)
-        return self.slots[key]
+        for key in keys:
+            if key not in self.slots:
+                dirs, inv, rotation = direction_table(self.width, self.height, *key)
+                self.tables = np.concatenate([self.tables, np.stack([dirs.T, inv.T])[None]])
+                self.rotations = np.concatenate([self.rotations, rotation[None]])
+                self.slots[key] = len(self.slots)
+        return np.array([self.slots[key] for key in keys], dtype=np.int64)
 
 
 @lru_cache(maxsize=8)
@@ -252,7 +255,7 @@ class Renderer:
         """Views of cameras ``(x, z, yaw, horizon)``; view ``v`` draws every body but ``bodies[skip[v]]``."""
         V, H, W = len(cameras), self.height, self.width
         cams = np.array([(x, self.scene.camera_height, z) for x, z, _, _ in cameras], dtype=np.float64).reshape(-1, 3)
-        slots = np.array([self._rays.slot(float(yaw), float(hor)) for _, _, yaw, hor in cameras], dtype=np.int64)
+        slots = self._rays.slots_of([(yaw, horizon) for _, _, yaw, horizon in cameras])
         depth = np.empty((V, H * W), dtype=np.float32)
         instance = np.empty((V, H * W), dtype=np.int32)
         face = np.empty((V, H * W), dtype=np.int8)

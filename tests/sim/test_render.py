@@ -17,7 +17,7 @@ from sb3_mavsn.scenes.labels import AGENT_LABEL, CEILING_LABEL, FLOOR_LABEL, WAL
 from sb3_mavsn.scenes.model import Scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, grid_to_world
 from sb3_mavsn.sim.raycast import NEAR
-from sb3_mavsn.sim.render import AGENT_BODY_HALF_WIDTH, Renderer, View, camera_rotation
+from sb3_mavsn.sim.render import AGENT_BODY_HALF_WIDTH, Renderer, View, _RayTables, camera_rotation, direction_table
 from sb3_mavsn.sim.simulator import Pose, Simulator
 from sb3_mavsn.testing import box_room
 
@@ -49,9 +49,7 @@ def _inv(d: np.ndarray) -> np.ndarray:
         return np.where(d != 0.0, 1.0 / np.where(d != 0.0, d, 1.0), 1e30)
 
 
-def candidates(
-    scene: Scene, cam: np.ndarray, dirs: np.ndarray, slack: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
+def candidates(scene: Scene, cam: np.ndarray, dirs: np.ndarray, slack: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Hit distance of every ray with every surface ``(S, H, W)`` (inf for a miss) and the surfaces' ids.
 
     A box counts as hit when the ray's entry and exit differ by at least ``-slack``: a positive
@@ -354,15 +352,18 @@ def test_colours_follow_the_instances(furnished: Scene) -> None:
     assert (apple[:, 0] > apple[:, 1]).all(), "the apple is red"
 
 
-@pytest.mark.parametrize(("width", "height", "name", "text"), [
-    (7, 64, "width", "7"),
-    (0, 64, "width", "0"),
-    (2049, 64, "width", "2049"),
-    (96.0, 64, "width", "96.0"),
-    ("96", 64, "width", "'96'"),
-    (96, -8, "height", "-8"),
-    (96, None, "height", "None"),
-])
+@pytest.mark.parametrize(
+    ("width", "height", "name", "text"),
+    [
+        (7, 64, "width", "7"),
+        (0, 64, "width", "0"),
+        (2049, 64, "width", "2049"),
+        (96.0, 64, "width", "96.0"),
+        ("96", 64, "width", "'96'"),
+        (96, -8, "height", "-8"),
+        (96, None, "height", "None"),
+    ],
+)
 def test_bad_image_size_raises(empty: Scene, width: object, height: object, name: str, text: str) -> None:
     with pytest.raises(ValueError, match=rf"{name} is {text};"):
         Renderer(empty, width, height)  # type: ignore[arg-type]
@@ -400,3 +401,19 @@ def test_bad_view_cache_raises(empty: Scene) -> None:
     for bad in (-1, 2.0, True, "4"):
         with pytest.raises(ValueError, match="view_cache is"):
             Renderer(empty, W, H, view_cache=bad)  # type: ignore[arg-type]
+
+
+def test_more_orientations_than_the_ray_stack_holds() -> None:
+    # Agents use 16 orientations; a caller that sweeps many more makes a stack of ray tables
+    # start over, and every orientation of one call must still get its own rays.
+    rays = _RayTables(W, H)
+    rays.slots_of([(float(yaw), 0.0) for yaw in range(_RayTables.MAX_SLOTS - 1)])
+    assert len(rays.slots) == _RayTables.MAX_SLOTS - 1
+    batch = [(300.5, 0.0), (301.5, 30.0), (0.0, 0.0), (300.5, 0.0)]
+    slots = rays.slots_of(batch)
+    assert len(rays.slots) == 3 and slots[0] == slots[3]
+    for (yaw, horizon), slot in zip(batch, slots, strict=True):
+        dirs, inv, rotation = direction_table(W, H, yaw, horizon)
+        np.testing.assert_array_equal(rays.tables[slot, 0], dirs.T)
+        np.testing.assert_array_equal(rays.tables[slot, 1], inv.T)
+        np.testing.assert_array_equal(rays.rotations[slot], rotation)
