@@ -121,7 +121,8 @@ class _RayTables:
         call refer to the same stack.
         """
         keys = [(float(yaw), float(horizon)) for yaw, horizon in orientations]
-        if len(self.slots) + sum(key not in self.slots for key in set(keys)) > self.MAX_SLOTS:
+        new = {key for key in keys if key not in self.slots}
+        if len(self.slots) + len(new) > self.MAX_SLOTS:
             self.__init__(self.width, self.height)
         for key in keys:
             if key not in self.slots:
@@ -256,11 +257,16 @@ class Renderer:
         V, H, W = len(cameras), self.height, self.width
         cams = np.array([(x, self.scene.camera_height, z) for x, z, _, _ in cameras], dtype=np.float64).reshape(-1, 3)
         slots = self._rays.slots_of([(yaw, horizon) for _, _, yaw, horizon in cameras])
-        depth = np.empty((V, H * W), dtype=np.float32)
-        instance = np.empty((V, H * W), dtype=np.int32)
+        # Images (V, H, W[, 3]) handed out per view; the kernel sees them flat (V, H*W[, 3]).
+        images = (
+            np.empty((V, H, W), dtype=np.float32),
+            np.empty((V, H, W), dtype=np.int32),
+            np.empty((V, H, W), dtype=np.int16),
+            np.empty((V if rgb else 0, H, W, 3), dtype=np.uint8),
+        )
+        depth, instance, semantic = (image.reshape(V, H * W) for image in images[:3])
+        colour = images[3].reshape(-1, H * W, 3)
         face = np.empty((V, H * W), dtype=np.int8)
-        semantic = np.empty((V, H * W), dtype=np.int16)
-        colour = np.empty((V if rgb else 0, H * W, 3), dtype=np.uint8)
         if self.view_cache:
             bases, fresh = self._find_bases(cameras)
             pool = self._bases
@@ -298,12 +304,7 @@ class Renderer:
             colour,
         )
         return [
-            View(
-                rgb=colour[v].reshape(H, W, 3) if rgb else None,
-                depth=depth[v].reshape(H, W),
-                semantic=semantic[v].reshape(H, W),
-                instance=instance[v].reshape(H, W),
-            )
+            View(rgb=images[3][v] if rgb else None, depth=images[0][v], semantic=images[2][v], instance=images[1][v])
             for v in range(V)
         ]
 
