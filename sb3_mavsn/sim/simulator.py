@@ -213,7 +213,8 @@ class Simulator:
         """Agent ``a``'s egocentric view of the current state.
 
         The arrays are read-only: the simulator keeps the view (Found is judged on it) until
-        an agent moves, so callers that want to modify them copy first.
+        this agent turns, looks or moves, or another agent moves, so callers that want to
+        modify them copy first.
         """
         self._pose(a)
         self._render([a], rgb)
@@ -316,6 +317,12 @@ class Simulator:
                     new_poses[a] = Pose(cell[0], cell[1], p.yaw, p.horizon)
                     success[a] = True
         if new_poses != self._poses:
-            self._views = [None] * self.num_agents
+            # A view shows its agent's pose and the others' bodies, which turns and looks leave as they are.
+            if any((p.gx, p.gz) != (q.gx, q.gz) for p, q in zip(self._poses, new_poses, strict=True)):
+                self._views = [None] * self.num_agents
+            else:
+                self._views = [
+                    v if p == q else None for v, p, q in zip(self._views, self._poses, new_poses, strict=True)
+                ]
             self._set_poses(new_poses)
         return StepResult(success=tuple(success), found=tuple(found))

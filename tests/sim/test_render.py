@@ -417,3 +417,22 @@ def test_more_orientations_than_the_ray_stack_holds() -> None:
         np.testing.assert_array_equal(rays.tables[slot, 0], dirs.T)
         np.testing.assert_array_equal(rays.tables[slot, 1], inv.T)
         np.testing.assert_array_equal(rays.rotations[slot], rotation)
+
+
+def test_views_are_kept_while_only_other_agents_turn_or_look() -> None:
+    scene = box_room(objects=[("Apple", (3.6, 0.0, 3.6, 3.7, 0.1, 3.7))])
+    sim = Simulator(scene, 3, W, H)
+    sim.reset([Pose(7, 4, 0), Pose(7, 8, 0), Pose(12, 4, 0)], ["Apple"])
+    first = sim.view(0)
+    assert (first.semantic == AGENT_LABEL).any(), "agent 1's body is in agent 0's view"
+    sim.step([5, 1, 3])  # agent 0 calls Found (its pose stays), 1 turns, 2 looks up
+    assert sim.view(0) is first
+    assert sim.view(1) is not first and sim.poses[1].yaw == 90
+    fresh = Simulator(scene, 3, W, H)
+    fresh.reset(sim.poses, ["Apple"])
+    for name in ("rgb", "depth", "semantic", "instance"):
+        np.testing.assert_array_equal(getattr(sim.view(0), name), getattr(fresh.view(0), name))
+    sim.step([5, 0, 5])  # agent 1 moves: its body moves in agent 0's view
+    assert sim.poses[1].gx == 8
+    moved = sim.view(0)
+    assert moved is not first and not np.array_equal(moved.instance, first.instance)
