@@ -38,9 +38,10 @@ FOUND_DISTANCE = 1.0
 FOUND_MIN_PIXELS_AT_128 = 10
 """Visible pixels a target needs at 128x128 for Found; scaled by image area at other sizes."""
 HORIZON_STEP = 30
-VIEW_CACHE = 32
-"""Camera poses whose body-less view a simulator keeps (:class:`Renderer`'s ``view_cache``):
-agents turn and look in place, and a view drawn again then costs a copy and the bodies."""
+VIEW_CACHE = 64
+"""Camera poses whose body-less view a simulator keeps (:class:`Renderer`'s ``view_cache``,
+14 MB at 128x128): agents turn and look in place, and a view drawn again then costs a copy
+and the bodies. In ``bench sim`` 64 poses draw 6% fewer views whole than 32."""
 
 
 class Action(IntEnum):
