@@ -14,6 +14,7 @@ hit), exact up to float32 rounding.
 from __future__ import annotations
 
 import math
+import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -140,6 +141,33 @@ def _ray_tables(width: int, height: int) -> _RayTables:
 
 
 _NO_BODIES = np.empty((0, 6), dtype=np.float64)
+_SPARE_BASES: dict[tuple[int, int], list[tuple[np.ndarray, ...]]] = {}
+"""Base arrays of renderers that are gone, by (slots, pixels). A simulator lives one episode:
+the next one takes these, whose pages are mapped already (first touch of 14 MB cost 4-19 ms)."""
+MAX_SPARE_BASES = 2
+"""Spare base arrays kept per (slots, pixels); more are freed."""
+
+
+def _keep_spare_bases(key: tuple[int, int], bases: tuple[np.ndarray, ...]) -> None:
+    """Keep the base arrays of a renderer that is gone for the next one (up to :data:`MAX_SPARE_BASES`)."""
+    spare = _SPARE_BASES.setdefault(key, [])
+    if len(spare) < MAX_SPARE_BASES:
+        spare.append(bases)
+
+
+def _take_bases(slots: int, pixels: int) -> tuple[np.ndarray, ...]:
+    """Arrays for ``slots`` bases of ``pixels`` pixels: has-colour flags, depth, instance, face, semantic, colour."""
+    spare = _SPARE_BASES.get((slots, pixels))
+    if spare:
+        return spare.pop()
+    return (
+        np.zeros(slots, dtype=np.bool_),
+        np.empty((slots, pixels), dtype=np.float32),
+        np.empty((slots, pixels), dtype=np.int32),
+        np.empty((slots, pixels), dtype=np.int8),
+        np.empty((slots, pixels), dtype=np.int16),
+        np.empty((slots, pixels, 3), dtype=np.uint8),
+    )
 
 
 class Renderer:
@@ -311,15 +339,9 @@ class Renderer:
     def _find_bases(self, cameras: Sequence[tuple[float, float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
         """Base slot of each camera and whether it must be drawn (least recently used slots are reused)."""
         if not self._bases:
-            S, P = self.view_cache, self.height * self.width
-            self._bases = (
-                np.zeros(S, dtype=np.bool_),
-                np.empty((S, P), dtype=np.float32),
-                np.empty((S, P), dtype=np.int32),
-                np.empty((S, P), dtype=np.int8),
-                np.empty((S, P), dtype=np.int16),
-                np.empty((S, P, 3), dtype=np.uint8),
-            )
+            key = (self.view_cache, self.height * self.width)
+            self._bases = _take_bases(*key)
+            weakref.finalize(self, _keep_spare_bases, key, self._bases)
         bases = np.empty(len(cameras), dtype=np.int64)
         fresh = np.zeros(len(cameras), dtype=np.bool_)
         for v, (x, z, yaw, horizon) in enumerate(cameras):

@@ -7,6 +7,7 @@ numpy slab tests instead of the numba kernels.
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -436,3 +437,18 @@ def test_views_are_kept_while_only_other_agents_turn_or_look() -> None:
     assert sim.poses[1].gx == 8
     moved = sim.view(0)
     assert moved is not first and not np.array_equal(moved.instance, first.instance)
+
+
+def test_a_new_renderer_reuses_the_bases_of_one_that_is_gone(furnished: Scene, empty: Scene) -> None:
+    gone = Renderer(furnished, W, H, view_cache=4)
+    gone.render(2.0, 0.4, 0, 30)
+    bases = gone._bases
+    del gone
+    gc.collect()
+    # The spare arrays still hold the furnished room's base; the empty room must not show it.
+    kept = Renderer(empty, W, H, view_cache=4)
+    view = kept.render(2.0, 0.4, 0, 30)
+    assert kept._bases is bases
+    want = Renderer(empty, W, H).render(2.0, 0.4, 0, 30)
+    for name in ("rgb", "depth", "semantic", "instance"):
+        np.testing.assert_array_equal(getattr(view, name), getattr(want, name))
