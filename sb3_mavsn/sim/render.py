@@ -260,6 +260,7 @@ class Renderer:
         agents: Sequence[int],
         orientations: Sequence[tuple[float, float]],
         rgb: bool = True,
+        read_only: bool = False,
     ) -> list[View]:
         """Views of ``agents`` in one kernel call, each with every other agent's body drawn.
 
@@ -268,10 +269,11 @@ class Renderer:
         :param agents: the agents whose views to draw.
         :param orientations: ``(yaw, horizon)`` in degrees of each of ``agents``.
         :param rgb: also shade the colour images.
+        :param read_only: hand out read-only arrays (cheaper than making each one so after).
         """
         bodies, ids = self.agent_boxes(positions, skip=-1)
         cameras = [(positions[a][0], positions[a][1], *o) for a, o in zip(agents, orientations, strict=True)]
-        return self._draw(cameras, bodies, ids, agents, rgb)
+        return self._draw(cameras, bodies, ids, agents, rgb, read_only)
 
     def _draw(
         self,
@@ -280,6 +282,7 @@ class Renderer:
         body_ids: np.ndarray,
         skip: Sequence[int],
         rgb: bool,
+        read_only: bool = False,
     ) -> list[View]:
         """Views of cameras ``(x, z, yaw, horizon)``; view ``v`` draws every body but ``bodies[skip[v]]``."""
         V, H, W = len(cameras), self.height, self.width
@@ -331,6 +334,9 @@ class Renderer:
             semantic,
             colour,
         )
+        if read_only:  # the per-view arrays below are views of these, so read-only too
+            for image in images:
+                image.setflags(write=False)
         return [
             View(rgb=images[3][v] if rgb else None, depth=images[0][v], semantic=images[2][v], instance=images[1][v])
             for v in range(V)

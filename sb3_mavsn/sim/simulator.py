@@ -234,10 +234,8 @@ class Simulator:
         if not stale:
             return
         orientations = [(self._poses[a].yaw, self._poses[a].horizon) for a in stale]
-        for a, view in zip(stale, self.renderer.render_agents(self._xz, stale, orientations, rgb), strict=True):
-            for array in (view.rgb, view.depth, view.semantic, view.instance):
-                if array is not None:
-                    array.setflags(write=False)
+        views = self.renderer.render_agents(self._xz, stale, orientations, rgb, read_only=True)
+        for a, view in zip(stale, views, strict=True):
             self._views[a] = view
 
     def visible_targets(self, a: int) -> tuple[str, ...]:
