@@ -13,6 +13,7 @@ hit), exact up to float32 rounding.
 
 from __future__ import annotations
 
+import weakref
 from collections import OrderedDict
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -69,19 +70,23 @@ class _RayTables:
         self.tables = np.empty((0, 2, 3, width * height))
         self.rotations = np.empty((0, 3, 3))
 
-    def slot(self, yaw_deg: float, horizon_deg: float) -> int:
-        """Index of an orientation in :attr:`tables`, adding it on first use."""
-        key = (yaw_deg, horizon_deg)
-        found = self.slots.get(key)
-        if found is not None:
-            return found
-        if len(self.slots) >= self.MAX_SLOTS:
+    def slots_of(self, orientations: Sequence[tuple[float, float]]) -> np.ndarray:
+        """Indices of orientations ``(yaw, horizon)`` in :attr:`tables`, adding new ones.
+
+        A full stack starts over *before* any of them is looked up, so all indices of one
+        call refer to the same stack.
+        """
+        keys = [(float(yaw), float(horizon)) for yaw, horizon in orientations]
+        new = {key for key in keys if key not in self.slots}
+        if len(self.slots) + len(new) > self.MAX_SLOTS:
             self.__init__(self.width, self.height)
-        dirs, inv, rotation = direction_table(self.width, self.height, yaw_deg, horizon_deg)
-        self.tables = np.concatenate([self.tables, np.stack([dirs.T, inv.T])[None]])
-        self.rotations = np.concatenate([self.rotations, rotation[None]])
-        self.slots[key] = len(self.slots)
-        return self.slots[key]
+        for key in keys:
+            if key not in self.slots:
+                dirs, inv, rotation = direction_table(self.width, self.height, *key)
+                self.tables = np.concatenate([self.tables, np.stack([dirs.T, inv.T])[None]])
+                self.rotations = np.concatenate([self.rotations, rotation[None]])
+                self.slots[key] = len(self.slots)
+        return np.array([self.slots[key] for key in keys], dtype=np.int64)
 
 
 @lru_cache(maxsize=8)
@@ -91,6 +96,33 @@ def _ray_tables(width: int, height: int) -> _RayTables:
 
 
 _NO_BODIES = np.empty((0, 6), dtype=np.float64)
+_SPARE_BASES: dict[tuple[int, int], list[tuple[np.ndarray, ...]]] = {}
+"""Base arrays of renderers that are gone, by (slots, pixels). A simulator lives one episode:
+the next one takes these, whose pages are mapped already (first touch of 14 MB cost 4-19 ms)."""
+MAX_SPARE_BASES = 2
+"""Spare base arrays kept per (slots, pixels); more are freed."""
+
+
+def _keep_spare_bases(key: tuple[int, int], bases: tuple[np.ndarray, ...]) -> None:
+    """Keep the base arrays of a renderer that is gone for the next one (up to :data:`MAX_SPARE_BASES`)."""
+    spare = _SPARE_BASES.setdefault(key, [])
+    if len(spare) < MAX_SPARE_BASES:
+        spare.append(bases)
+
+
+def _take_bases(slots: int, pixels: int) -> tuple[np.ndarray, ...]:
+    """Arrays for ``slots`` bases of ``pixels`` pixels: has-colour flags, depth, instance, face, semantic, colour."""
+    spare = _SPARE_BASES.get((slots, pixels))
+    if spare:
+        return spare.pop()
+    return (
+        np.zeros(slots, dtype=np.bool_),
+        np.empty((slots, pixels), dtype=np.float32),
+        np.empty((slots, pixels), dtype=np.int32),
+        np.empty((slots, pixels), dtype=np.int8),
+        np.empty((slots, pixels), dtype=np.int16),
+        np.empty((slots, pixels, 3), dtype=np.uint8),
+    )
 
 
 class Renderer:
@@ -183,6 +215,7 @@ class Renderer:
         agents: Sequence[int],
         orientations: Sequence[tuple[float, float]],
         rgb: bool = True,
+        read_only: bool = False,
     ) -> list[View]:
         """Views of ``agents`` in one kernel call, each with every other agent's body drawn.
 
@@ -191,10 +224,11 @@ class Renderer:
         :param agents: the agents whose views to draw.
         :param orientations: ``(yaw, horizon)`` in degrees of each of ``agents``.
         :param rgb: also shade the colour images.
+        :param read_only: hand out read-only arrays (cheaper than making each one so after).
         """
         bodies, ids = self.agent_boxes(positions, skip=-1)
         cameras = [(positions[a][0], positions[a][1], *o) for a, o in zip(agents, orientations, strict=True)]
-        return self._draw(cameras, bodies, ids, agents, rgb)
+        return self._draw(cameras, bodies, ids, agents, rgb, read_only)
 
     def _draw(
         self,
@@ -203,16 +237,22 @@ class Renderer:
         body_ids: np.ndarray,
         skip: Sequence[int],
         rgb: bool,
+        read_only: bool = False,
     ) -> list[View]:
         """Views of cameras ``(x, z, yaw, horizon)``; view ``v`` draws every body but ``bodies[skip[v]]``."""
         V, H, W = len(cameras), self.height, self.width
         cams = np.array([(x, self.scene.camera_height, z) for x, z, _, _ in cameras], dtype=np.float64).reshape(-1, 3)
-        slots = np.array([self._rays.slot(float(yaw), float(hor)) for _, _, yaw, hor in cameras], dtype=np.int64)
-        depth = np.empty((V, H * W), dtype=np.float32)
-        instance = np.empty((V, H * W), dtype=np.int32)
+        slots = self._rays.slots_of([(yaw, horizon) for _, _, yaw, horizon in cameras])
+        # Images (V, H, W[, 3]) handed out per view; the kernel sees them flat (V, H*W[, 3]).
+        images = (
+            np.empty((V, H, W), dtype=np.float32),
+            np.empty((V, H, W), dtype=np.int32),
+            np.empty((V, H, W), dtype=np.int16),
+            np.empty((V if rgb else 0, H, W, 3), dtype=np.uint8),
+        )
+        depth, instance, semantic = (image.reshape(V, H * W) for image in images[:3])
+        colour = images[3].reshape(-1, H * W, 3)
         face = np.empty((V, H * W), dtype=np.int8)
-        semantic = np.empty((V, H * W), dtype=np.int16)
-        colour = np.empty((V if rgb else 0, H * W, 3), dtype=np.uint8)
         if self.view_cache:
             bases, fresh = self._find_bases(cameras)
             pool = self._bases
@@ -249,28 +289,20 @@ class Renderer:
             semantic,
             colour,
         )
+        if read_only:  # the per-view arrays below are views of these, so read-only too
+            for image in images:
+                image.setflags(write=False)
         return [
-            View(
-                rgb=colour[v].reshape(H, W, 3) if rgb else None,
-                depth=depth[v].reshape(H, W),
-                semantic=semantic[v].reshape(H, W),
-                instance=instance[v].reshape(H, W),
-            )
+            View(rgb=images[3][v] if rgb else None, depth=images[0][v], semantic=images[2][v], instance=images[1][v])
             for v in range(V)
         ]
 
     def _find_bases(self, cameras: Sequence[tuple[float, float, float, float]]) -> tuple[np.ndarray, np.ndarray]:
         """Base slot of each camera and whether it must be drawn (least recently used slots are reused)."""
         if not self._bases:
-            S, P = self.view_cache, self.height * self.width
-            self._bases = (
-                np.zeros(S, dtype=np.bool_),
-                np.empty((S, P), dtype=np.float32),
-                np.empty((S, P), dtype=np.int32),
-                np.empty((S, P), dtype=np.int8),
-                np.empty((S, P), dtype=np.int16),
-                np.empty((S, P, 3), dtype=np.uint8),
-            )
+            key = (self.view_cache, self.height * self.width)
+            self._bases = _take_bases(*key)
+            weakref.finalize(self, _keep_spare_bases, key, self._bases)
         bases = np.empty(len(cameras), dtype=np.int64)
         fresh = np.zeros(len(cameras), dtype=np.bool_)
         for v, (x, z, yaw, horizon) in enumerate(cameras):

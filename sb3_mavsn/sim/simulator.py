@@ -40,9 +40,10 @@ FOUND_DISTANCE = 1.0
 FOUND_MIN_PIXELS_AT_128 = 10
 """Visible pixels a target needs at 128x128 for Found; scaled by image area at other sizes."""
 HORIZON_STEP = 30
-VIEW_CACHE = 32
-"""Camera poses whose body-less view a simulator keeps (:class:`Renderer`'s ``view_cache``):
-agents turn and look in place, and a view drawn again then costs a copy and the bodies."""
+VIEW_CACHE = 64
+"""Camera poses whose body-less view a simulator keeps (:class:`Renderer`'s ``view_cache``,
+14 MB at 128x128): agents turn and look in place, and a view drawn again then costs a copy
+and the bodies. In ``bench sim`` 64 poses draw 6% fewer views whole than 32."""
 
 
 class Action(IntEnum):
@@ -205,7 +206,8 @@ class Simulator:
         """Agent ``a``'s egocentric view of the current state.
 
         The arrays are read-only: the simulator keeps the view (Found is judged on it) until
-        an agent moves, so callers that want to modify them copy first.
+        this agent turns, looks or moves, or another agent moves, so callers that want to
+        modify them copy first.
         """
         self._pose(a)
         self._render([a], rgb)
@@ -224,10 +226,8 @@ class Simulator:
         if not stale:
             return
         orientations = [(self._poses[a].yaw, self._poses[a].horizon) for a in stale]
-        for a, view in zip(stale, self.renderer.render_agents(self._xz, stale, orientations, rgb), strict=True):
-            for array in (view.rgb, view.depth, view.semantic, view.instance):
-                if array is not None:
-                    array.setflags(write=False)
+        views = self.renderer.render_agents(self._xz, stale, orientations, rgb, read_only=True)
+        for a, view in zip(stale, views, strict=True):
             self._views[a] = view
 
     def visible_targets(self, a: int) -> tuple[str, ...]:
@@ -308,6 +308,12 @@ class Simulator:
                     new_poses[a] = Pose(cell[0], cell[1], p.yaw, p.horizon)
                     success[a] = True
         if new_poses != self._poses:
-            self._views = [None] * self.num_agents
+            # A view shows its agent's pose and the others' bodies, which turns and looks leave as they are.
+            if any((p.gx, p.gz) != (q.gx, q.gz) for p, q in zip(self._poses, new_poses, strict=True)):
+                self._views = [None] * self.num_agents
+            else:
+                self._views = [
+                    v if p == q else None for v, p, q in zip(self._views, self._poses, new_poses, strict=True)
+                ]
             self._set_poses(new_poses)
         return StepResult(success=tuple(success), found=tuple(found))

@@ -7,6 +7,7 @@ numpy slab tests instead of the numba kernels.
 
 from __future__ import annotations
 
+import gc
 import math
 
 import numpy as np
@@ -15,10 +16,10 @@ import pytest
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, grid_to_world
 from sb3_mavsn.sim.raycast import NEAR
-from sb3_mavsn.sim.render import AGENT_BODY_HALF_WIDTH, Renderer, View
+from sb3_mavsn.sim.render import AGENT_BODY_HALF_WIDTH, Renderer, View, _RayTables
 from sb3_mavsn.sim.simulator import Pose, Simulator
 from sb3_mavsn.testing import box_room
-from sb3_mavsn.world.camera import camera_rotation
+from sb3_mavsn.world.camera import camera_rotation, direction_table
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, FLOOR_LABEL, WALL_LABEL, category_label
 from sb3_mavsn.world.model import Scene
 
@@ -50,9 +51,7 @@ def _inv(d: np.ndarray) -> np.ndarray:
         return np.where(d != 0.0, 1.0 / np.where(d != 0.0, d, 1.0), 1e30)
 
 
-def candidates(
-    scene: Scene, cam: np.ndarray, dirs: np.ndarray, slack: float = 0.0
-) -> tuple[np.ndarray, np.ndarray]:
+def candidates(scene: Scene, cam: np.ndarray, dirs: np.ndarray, slack: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
     """Hit distance of every ray with every surface ``(S, H, W)`` (inf for a miss) and the surfaces' ids.
 
     A box counts as hit when the ray's entry and exit differ by at least ``-slack``: a positive
@@ -355,15 +354,18 @@ def test_colours_follow_the_instances(furnished: Scene) -> None:
     assert (apple[:, 0] > apple[:, 1]).all(), "the apple is red"
 
 
-@pytest.mark.parametrize(("width", "height", "name", "text"), [
-    (7, 64, "width", "7"),
-    (0, 64, "width", "0"),
-    (2049, 64, "width", "2049"),
-    (96.0, 64, "width", "96.0"),
-    ("96", 64, "width", "'96'"),
-    (96, -8, "height", "-8"),
-    (96, None, "height", "None"),
-])
+@pytest.mark.parametrize(
+    ("width", "height", "name", "text"),
+    [
+        (7, 64, "width", "7"),
+        (0, 64, "width", "0"),
+        (2049, 64, "width", "2049"),
+        (96.0, 64, "width", "96.0"),
+        ("96", 64, "width", "'96'"),
+        (96, -8, "height", "-8"),
+        (96, None, "height", "None"),
+    ],
+)
 def test_bad_image_size_raises(empty: Scene, width: object, height: object, name: str, text: str) -> None:
     with pytest.raises(ValueError, match=rf"{name} is {text};"):
         Renderer(empty, width, height)  # type: ignore[arg-type]
@@ -401,3 +403,53 @@ def test_bad_view_cache_raises(empty: Scene) -> None:
     for bad in (-1, 2.0, True, "4"):
         with pytest.raises(ValueError, match="view_cache is"):
             Renderer(empty, W, H, view_cache=bad)  # type: ignore[arg-type]
+
+
+def test_more_orientations_than_the_ray_stack_holds() -> None:
+    # Agents use 16 orientations; a caller that sweeps many more makes a stack of ray tables
+    # start over, and every orientation of one call must still get its own rays.
+    rays = _RayTables(W, H)
+    rays.slots_of([(float(yaw), 0.0) for yaw in range(_RayTables.MAX_SLOTS - 1)])
+    assert len(rays.slots) == _RayTables.MAX_SLOTS - 1
+    batch = [(300.5, 0.0), (301.5, 30.0), (0.0, 0.0), (300.5, 0.0)]
+    slots = rays.slots_of(batch)
+    assert len(rays.slots) == 3 and slots[0] == slots[3]
+    for (yaw, horizon), slot in zip(batch, slots, strict=True):
+        dirs, inv, rotation = direction_table(W, H, yaw, horizon)
+        np.testing.assert_array_equal(rays.tables[slot, 0], dirs.T)
+        np.testing.assert_array_equal(rays.tables[slot, 1], inv.T)
+        np.testing.assert_array_equal(rays.rotations[slot], rotation)
+
+
+def test_views_are_kept_while_only_other_agents_turn_or_look() -> None:
+    scene = box_room(objects=[("Apple", (3.6, 0.0, 3.6, 3.7, 0.1, 3.7))])
+    sim = Simulator(scene, 3, W, H)
+    sim.reset([Pose(7, 4, 0), Pose(7, 8, 0), Pose(12, 4, 0)], ["Apple"])
+    first = sim.view(0)
+    assert (first.semantic == AGENT_LABEL).any(), "agent 1's body is in agent 0's view"
+    sim.step([5, 1, 3])  # agent 0 calls Found (its pose stays), 1 turns, 2 looks up
+    assert sim.view(0) is first
+    assert sim.view(1) is not first and sim.poses[1].yaw == 90
+    fresh = Simulator(scene, 3, W, H)
+    fresh.reset(sim.poses, ["Apple"])
+    for name in ("rgb", "depth", "semantic", "instance"):
+        np.testing.assert_array_equal(getattr(sim.view(0), name), getattr(fresh.view(0), name))
+    sim.step([5, 0, 5])  # agent 1 moves: its body moves in agent 0's view
+    assert sim.poses[1].gx == 8
+    moved = sim.view(0)
+    assert moved is not first and not np.array_equal(moved.instance, first.instance)
+
+
+def test_a_new_renderer_reuses_the_bases_of_one_that_is_gone(furnished: Scene, empty: Scene) -> None:
+    gone = Renderer(furnished, W, H, view_cache=4)
+    gone.render(2.0, 0.4, 0, 30)
+    bases = gone._bases
+    del gone
+    gc.collect()
+    # The spare arrays still hold the furnished room's base; the empty room must not show it.
+    kept = Renderer(empty, W, H, view_cache=4)
+    view = kept.render(2.0, 0.4, 0, 30)
+    assert kept._bases is bases
+    want = Renderer(empty, W, H).render(2.0, 0.4, 0, 30)
+    for name in ("rgb", "depth", "semantic", "instance"):
+        np.testing.assert_array_equal(getattr(view, name), getattr(want, name))
