@@ -13,8 +13,9 @@ Benchmarks run on one core (the process pins itself to a single CPU where the OS
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents: oracle and learned segmentation
   (raw maps), oracle segmentation with the autoencoder codec, and the paper's setting (learned
   segmentation and the autoencoder codec).
-- ``train``: PPO agent decisions/s end to end (3 agents x 2 copies, all cores) with the
-  ``SpatialMAVSNPolicy`` of ``zoo_configs/ppo.yml`` and, as ``..._dense``, with ``MAVSNPolicy``.
+- ``train``: PPO agent decisions/s end to end (3 agents x 2 copies in 2 worker processes, all
+  cores) with the ``SpatialMAVSNPolicy`` of ``zoo_configs/ppo.yml``, as ``..._dense`` with
+  ``MAVSNPolicy``, and as ``..._one_process`` with the copies in the training process.
 - ``evaluate``: episodes/s of the evaluate command on 2 worker processes: the frontier controller
   (oracle) and the shipped policy in the paper's setting (learned segmentation, autoencoder).
 - ``all``: every benchmark above, one process each, as one JSON object keyed by name.
@@ -90,6 +91,7 @@ def _train() -> dict:
     return {
         "ppo_agent_decisions_per_s": round(ppo_decisions_per_second(SpatialMAVSNPolicy), 1),
         "ppo_agent_decisions_per_s_dense": round(ppo_decisions_per_second(MAVSNPolicy), 1),
+        "ppo_agent_decisions_per_s_one_process": round(ppo_decisions_per_second(SpatialMAVSNPolicy, workers=0), 1),
     }
 
 
