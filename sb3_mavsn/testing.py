@@ -96,3 +96,20 @@ def box_room(
         wall=_WALL,
         ceiling=_CEILING,
     )
+
+
+def sample_observations(count: int, env_id: str = "MAVSN-v0", seed: int = 0, **options: object) -> list[dict]:
+    """``count`` observations of the gymnasium ``env_id`` under random actions (seeded): inputs on which
+    to compare two policies, e.g. a model and its reloaded copy."""
+    import gymnasium
+
+    import sb3_mavsn  # noqa: F401  (registers the ids)
+
+    env = gymnasium.make(env_id, **options)
+    observations = [env.reset(seed=seed)[0]]
+    env.action_space.seed(seed)
+    while len(observations) < count:
+        observation, _, terminated, truncated, _ = env.step(env.action_space.sample())
+        observations.append(env.reset()[0] if terminated or truncated else observation)
+    env.close()
+    return observations

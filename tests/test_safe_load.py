@@ -24,6 +24,7 @@ from sb3_mavsn.evaluate import main
 from sb3_mavsn.models import PRETRAINED_MODEL, load_model
 from sb3_mavsn.policies import MAVSNPolicy
 from sb3_mavsn.safe_load import build_space, describe_space, policy_file_bytes, read_sb3_zip
+from sb3_mavsn.testing import sample_observations
 from sb3_mavsn.training.config import TrainConfig
 from sb3_mavsn.training.train import train
 
@@ -62,17 +63,6 @@ def _rewrite(source: Path, target: Path, keep: set[str] | None = None, **data_en
     return target
 
 
-def _observations(count: int, **options: object) -> list[dict[str, np.ndarray]]:
-    env = gymnasium.make("MAVSN-v0", **options)
-    observations = [env.reset(seed=0)[0]]
-    env.action_space.seed(0)
-    while len(observations) < count:
-        observation, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        observations.append(env.reset()[0] if terminated or truncated else observation)
-    env.close()
-    return observations
-
-
 def _assert_same_policy(expected: object, loaded: object, observations: list[dict[str, np.ndarray]]) -> None:
     """The same deterministic actions and action probabilities (SB3's loader against ours)."""
     for observation in observations:
@@ -95,7 +85,7 @@ def tiny_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 def test_the_shipped_policy_file_is_the_pinned_one_and_acts_as_the_old_shipped_zip() -> None:
     assert hashlib.sha256(PRETRAINED_MODEL.read_bytes()).hexdigest() == SHIPPED_SHA256
-    _assert_same_policy(PPO.load(OLD_SHIPPED_ZIP, device="cpu"), load_model("pretrained"), _observations(6))
+    _assert_same_policy(PPO.load(OLD_SHIPPED_ZIP, device="cpu"), load_model("pretrained"), sample_observations(6))
 
 
 @pytest.mark.parametrize("algo", ["ppo", "a2c"])
@@ -110,7 +100,7 @@ def test_zips_saved_by_train_load_without_unpickling_and_act_the_same(algo: str,
         )
     )  # fmt: skip
     trusted = {"ppo": PPO, "a2c": A2C}[algo].load(tmp_path / "model.zip", device="cpu")
-    _assert_same_policy(trusted, load_model(tmp_path / "model.zip", **OPTIONS), _observations(4, **OPTIONS))
+    _assert_same_policy(trusted, load_model(tmp_path / "model.zip", **OPTIONS), sample_observations(4, **OPTIONS))
     assert read_sb3_zip(tmp_path / "model.zip").data["num_timesteps"] == trusted.num_timesteps == 16
 
 
@@ -145,7 +135,8 @@ def test_a_payload_in_an_entry_sb3_writes_is_never_unpickled(entry: str, tiny_zi
     original = json.loads(zipfile.ZipFile(tiny_zip).read("data"))[entry]
     payload = _pickled(marker)[":serialized:"]
     crafted = _rewrite(tiny_zip, tmp_path / "crafted.zip", **{entry: {**original, ":serialized:": payload}})
-    _assert_same_policy(PPO.load(tiny_zip, device="cpu"), load_model(crafted, **OPTIONS), _observations(2, **OPTIONS))
+    observations = sample_observations(2, **OPTIONS)
+    _assert_same_policy(PPO.load(tiny_zip, device="cpu"), load_model(crafted, **OPTIONS), observations)
     assert not marker.exists()
 
 
@@ -215,7 +206,7 @@ def test_policy_files_keep_allowed_classes_in_policy_kwargs_and_refuse_others(tm
     path.write_bytes(policy_file_bytes(a2c))
     loaded = load_model(path)
     assert isinstance(loaded.policy.optimizer, torch.optim.RMSprop) and loaded.policy.activation_fn is torch.nn.Tanh
-    _assert_same_policy(a2c, loaded, _observations(2, **OPTIONS))
+    _assert_same_policy(a2c, loaded, sample_observations(2, **OPTIONS))
     with pytest.raises(ValueError, match="cannot be saved without pickle"):
         policy_file_bytes(A2C(MAVSNPolicy, env, n_steps=8, policy_kwargs={"activation_fn": torch.nn.Hardtanh}))
     payload = torch.load(path, weights_only=True)

@@ -6,14 +6,13 @@ import json
 import shutil
 from pathlib import Path
 
-import gymnasium
-import numpy as np
 import pytest
 import torch
 from stable_baselines3 import PPO
 
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.models import load_model
+from sb3_mavsn.testing import sample_observations
 from sb3_mavsn.training.config import TrainConfig
 from sb3_mavsn.training.shipping import CARD, main, model_card, ship
 from sb3_mavsn.training.train import train
@@ -37,16 +36,6 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return folder
 
 
-def _observations(count: int) -> list[dict[str, np.ndarray]]:
-    env = gymnasium.make("MAVSN-v0", **OPTIONS)
-    observations = [env.reset(seed=0)[0]]
-    env.action_space.seed(0)
-    while len(observations) < count:
-        observation, _, terminated, truncated, _ = env.step(env.action_space.sample())
-        observations.append(env.reset()[0] if terminated or truncated else observation)
-    return observations
-
-
 def test_shipped_model_is_smaller_loads_without_pickle_and_acts_the_same(run: Path, tmp_path: Path) -> None:
     shipped = ship(str(run / "model.zip"), str(tmp_path))
     assert shipped["model"].endswith(".pt") and shipped["size_after"] < shipped["size_before"] / 2
@@ -55,7 +44,7 @@ def test_shipped_model_is_smaller_loads_without_pickle_and_acts_the_same(run: Pa
     assert json.loads(payload["metadata"])["policy_class"] == "sb3_mavsn.policies.policy.MAVSNPolicy"
     original, policy = PPO.load(run / "model.zip", device="cpu"), load_model(shipped["model"])
     assert json.loads(payload["metadata"])["num_timesteps"] == original.num_timesteps
-    for observation in _observations(12):
+    for observation in sample_observations(12, **OPTIONS):
         expected, _ = original.predict(observation, deterministic=True)
         assert policy.predict(observation, deterministic=True)[0] == expected
 
