@@ -1,7 +1,9 @@
 """Egocentric RGB, depth, semantic and instance rendering of a scene.
 
-The renderer owns the scene's static geometry as flat arrays and draws one pinhole view per
-call (kernels in :mod:`sb3_mavsn.sim.raycast`). Instance ids index :attr:`Renderer.instance_labels`:
+The renderer owns the scene's static geometry as flat arrays and draws pinhole views, one
+per :meth:`Renderer.render` or all agents' of a step per :meth:`Renderer.render_agents`, each
+in one kernel call (:mod:`sb3_mavsn.sim.raycast`), optionally reusing the body-less views of
+camera poses drawn before (``view_cache``). Instance ids index :attr:`Renderer.instance_labels`:
 
 - 0 floor, 1 ceiling, 2 outer walls, then one id per interior wall,
 - then one id per object (``Renderer.object_instance(k)`` for ``scene.objects[k]``),
