@@ -123,6 +123,10 @@ class Simulator:
         self.steps = [0] * self.num_agents
         self._views: list[View | None] = [None] * self.num_agents
         self._xz = np.empty((0, 2))
+        nx, nz = grid_shape(scene.bounds)
+        world_x, world_z = grid_to_world(scene.bounds, np.arange(nx), np.arange(nz))
+        self._world_x: list[float] = world_x.tolist()
+        self._world_z: list[float] = world_z.tolist()
 
     # ----------------------------------------------------------------- state
     def reset(self, poses: Sequence[Pose], targets: Sequence[str]) -> None:
@@ -195,12 +199,9 @@ class Simulator:
         return float(self._xz[a, 0]), float(self._xz[a, 1])
 
     def _set_poses(self, poses: list[Pose]) -> None:
-        """Set the poses, and the world ``(x, z)`` of every agent (that the renderer reads) when one moved."""
-        points = [(p.gx, p.gz) for p in poses]
-        if points != [(p.gx, p.gz) for p in self._poses]:
-            gx, gz = np.array(points).T
-            self._xz = np.stack(grid_to_world(self.scene.bounds, gx, gz), axis=1).astype(np.float64)
+        """Set the poses and the world ``(x, z)`` of every agent that the renderer reads."""
         self._poses = poses
+        self._xz = np.array([(self._world_x[p.gx], self._world_z[p.gz]) for p in poses], dtype=np.float64)
 
     def _pose(self, a: int) -> Pose:
         if not isinstance(a, int | np.integer) or not 0 <= a < self.num_agents:
@@ -315,13 +316,10 @@ class Simulator:
                     claimed.add(cell)
                     new_poses[a] = Pose(cell[0], cell[1], p.yaw, p.horizon)
                     success[a] = True
-        if new_poses != self._poses:
-            # A view shows its agent's pose and the others' bodies, which turns and looks leave as they are.
-            if any((p.gx, p.gz) != (q.gx, q.gz) for p, q in zip(self._poses, new_poses, strict=True)):
-                self._views = [None] * self.num_agents
-            else:
-                self._views = [
-                    v if p == q else None for v, p, q in zip(self._views, self._poses, new_poses, strict=True)
-                ]
+        if claimed:  # someone moved: every view may show that body elsewhere
+            self._views = [None] * self.num_agents
             self._set_poses(new_poses)
+        elif new_poses != self._poses:  # turns and looks: bodies stay, only those agents' views change
+            self._views = [v if p == q else None for v, p, q in zip(self._views, self._poses, new_poses, strict=True)]
+            self._poses = new_poses
         return StepResult(success=tuple(success), found=tuple(found))
