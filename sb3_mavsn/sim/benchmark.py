@@ -70,11 +70,14 @@ def miniworld_steps_per_second(steps: int = 3000, resolution: int = 128, seed: i
     :raises ModuleNotFoundError: when ``miniworld`` is not installed (``pip install miniworld``).
     """
     os.environ.setdefault("PYOPENGL_PLATFORM", "egl")
-    import pyglet
+    try:
+        import pyglet
 
-    pyglet.options["headless"] = True  # before anything imports pyglet.gl: no X display here
+        pyglet.options["headless"] = True  # before anything imports pyglet.gl: no X display here
+        import miniworld  # noqa: F401  (registers the environments)
+    except ImportError as exc:
+        raise ModuleNotFoundError(f"MiniWorld is not installed ({exc}): pip install miniworld") from exc
     import gymnasium as gym
-    import miniworld  # noqa: F401  (registers the environments)
 
     env = gym.make("MiniWorld-OneRoom-v0", obs_width=resolution, obs_height=resolution)
     env.reset(seed=seed)
