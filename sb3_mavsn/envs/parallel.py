@@ -194,7 +194,7 @@ class MAVSNParallelEnv(ParallelEnv):
         active = [a for a in range(sim.num_agents) if not sim.done[a]]
         if not active:
             return
-        views = [sim.view(a, rgb=self._needs_rgb) for a in active]
+        views = sim.views(active, rgb=self._needs_rgb)  # one renderer call for all agents
         labels = self._segmenter.segment_views(views)  # one network pass for all agents
         for a, view, semantic in zip(active, views, labels, strict=True):
             know = self._know[a]
