@@ -30,26 +30,46 @@ def _serve(remote: Connection, env_id: str, num_agents: int, n_envs: int, option
     from sb3_mavsn.vec_env import in_process_vec_env
 
     torch.set_num_threads(1)
-    vec = in_process_vec_env(env_id, num_agents, n_envs, options)
+    try:
+        vec = in_process_vec_env(env_id, num_agents, n_envs, options)
+    except Exception as exc:  # reported to the parent, which raises it
+        remote.send(_Failure(exc))
+        return
     remote.send((vec.observation_space, vec.action_space, vec.num_envs))
+    handlers = {
+        "reset": lambda seed: (vec.seed(seed), (vec.reset(), vec.reset_infos))[1],
+        "step": vec.step,
+        "get_attr": lambda args: vec.get_attr(*args),
+        "set_attr": lambda args: vec.set_attr(*args),
+        "env_method": lambda args: vec.env_method(args[0], *args[1], indices=args[3], **args[2]),
+    }
     while True:
         command, payload = remote.recv()
-        if command == "reset":
-            vec.seed(payload)
-            remote.send((vec.reset(), vec.reset_infos))
-        elif command == "step":
-            remote.send(vec.step(payload))
-        elif command == "get_attr":
-            remote.send(vec.get_attr(*payload))
-        elif command == "set_attr":
-            remote.send(vec.set_attr(*payload))
-        elif command == "env_method":
-            name, args, kwargs, indices = payload
-            remote.send(vec.env_method(name, *args, indices=indices, **kwargs))
-        elif command == "close":
+        if command == "close":
             vec.close()
             remote.send(None)
             return
+        try:
+            remote.send(handlers[command](payload))
+        except Exception as exc:  # the worker stays up; the parent raises the error
+            remote.send(_Failure(exc))
+
+
+class _Failure:
+    """An exception raised in a worker, carried to the parent."""
+
+    def __init__(self, exc: Exception) -> None:
+        self.exc = exc
+
+
+def _answers(remotes: Sequence[Connection]) -> list[Any]:
+    """Every worker's answer (all of them, so that the pipes stay in step), raising in the parent
+    the first error a worker raised."""
+    answers = [remote.recv() for remote in remotes]
+    for answer in answers:
+        if isinstance(answer, _Failure):
+            raise answer.exc
+    return answers
 
 
 class WorkerVecEnv(VecEnv):
@@ -74,7 +94,12 @@ class WorkerVecEnv(VecEnv):
             child.close()
             self._remotes.append(parent)
             self._processes.append(process)
-        answers = [remote.recv() for remote in self._remotes]
+        try:
+            answers = _answers(self._remotes)
+        except Exception:
+            for process in self._processes:
+                process.terminate()
+            raise
         observation_space, action_space, _ = answers[0]
         self._slots = [slots for _, _, slots in answers]
         self._seed: int | None = None
@@ -113,7 +138,7 @@ class WorkerVecEnv(VecEnv):
         seed, self._seed = self._seed, None
         for remote, first in zip(self._remotes, self._first_copy, strict=True):
             remote.send(("reset", None if seed is None else seed + first))
-        answers = [remote.recv() for remote in self._remotes]
+        answers = _answers(self._remotes)
         self.reset_infos = [info for _, infos in answers for info in infos]
         return self._concat([obs for obs, _ in answers])
 
@@ -122,7 +147,7 @@ class WorkerVecEnv(VecEnv):
             remote.send(("step", part))
 
     def step_wait(self) -> Any:
-        answers = [remote.recv() for remote in self._remotes]
+        answers = _answers(self._remotes)
         observations = self._concat([a[0] for a in answers])
         rewards = np.concatenate([a[1] for a in answers])
         dones = np.concatenate([a[2] for a in answers])
@@ -133,13 +158,13 @@ class WorkerVecEnv(VecEnv):
         out = []
         for worker, local in self._local(indices):
             self._remotes[worker].send(("get_attr", (attr_name, local)))
-            out += self._remotes[worker].recv()
+            out += _answers([self._remotes[worker]])[0]
         return out
 
     def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
         for worker, local in self._local(indices):
             self._remotes[worker].send(("set_attr", (attr_name, value, local)))
-            self._remotes[worker].recv()
+            _answers([self._remotes[worker]])
 
     def env_method(
         self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
@@ -147,7 +172,7 @@ class WorkerVecEnv(VecEnv):
         out = []
         for worker, local in self._local(indices):
             self._remotes[worker].send(("env_method", (method_name, method_args, method_kwargs, local)))
-            out += self._remotes[worker].recv()
+            out += _answers([self._remotes[worker]])[0]
         return out
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:

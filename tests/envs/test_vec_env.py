@@ -188,3 +188,17 @@ def test_worker_processes_give_the_slots_and_results_of_one_process() -> None:
 def test_workers_out_of_range_are_a_clear_error() -> None:
     with pytest.raises(ValueError, match="workers is 3"):
         sb3_mavsn.make_vec_env("MAVSN-v0", n_envs=2, workers=3)
+
+
+def test_an_error_in_a_worker_is_raised_in_the_parent_and_the_workers_stay_usable() -> None:
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=2, seed=0, workers=2, codec="raw")
+    try:
+        vec.reset()
+        with pytest.raises(ValueError, match="teacher_subgoal"):
+            vec.env_method("teacher_subgoal", "agent_7")
+        with pytest.raises(AttributeError):
+            vec.get_attr("no_such_attribute")
+        observations, *_ = vec.step(np.zeros(vec.num_envs, dtype=np.int64))
+        assert observations["map"].shape[0] == 2
+    finally:
+        vec.close()
