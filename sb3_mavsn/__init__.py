@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any
 
-from sb3_mavsn.envs.registration import register_envs
+from sb3_mavsn.envs.registration import make_parallel_env, register_envs
 
 __version__ = "0.1.0"
 __all__ = ["make_vec_env", "parallel_env"]
@@ -23,17 +23,16 @@ def parallel_env(env_id: str, num_agents: int = 1, **options: Any) -> Any:
         overriding the id's defaults.
     :raises ValueError: for an unknown id or option, or a bad value.
     """
-    from sb3_mavsn.envs.parallel import MAVSNParallelEnv
-    from sb3_mavsn.envs.registration import spec_options
-
-    return MAVSNParallelEnv(**{**spec_options(env_id), **options, "num_agents": num_agents})
+    return make_parallel_env(env_id, num_agents, **options)
 
 
-def make_vec_env(env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | None = None, **options: Any) -> Any:
+def make_vec_env(
+    env_id: str, num_agents: int = 1, n_envs: int = 1, seed: int | None = None, workers: int = 0, **options: Any
+) -> Any:
     """An SB3 ``VecEnv`` with one slot per agent per copy (parameter sharing through SuperSuit).
 
     See :func:`sb3_mavsn.vec_env.make_vec_env`.
     """
     from sb3_mavsn.vec_env import make_vec_env as _make
 
-    return _make(env_id, num_agents=num_agents, n_envs=n_envs, seed=seed, **options)
+    return _make(env_id, num_agents=num_agents, n_envs=n_envs, seed=seed, workers=workers, **options)

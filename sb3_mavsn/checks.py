@@ -19,3 +19,8 @@ def is_integer(value: object) -> bool:
 def is_number(value: object) -> bool:
     """A Python ``int`` or ``float`` that is not a ``bool``."""
     return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+def is_real(value: object) -> bool:
+    """A Python or numpy integer or float that is not a ``bool`` (for coordinates and angles)."""
+    return isinstance(value, int | float | np.integer | np.floating) and not isinstance(value, bool)

@@ -109,13 +109,16 @@ class PolicyController:
     :param model: the model, or what :func:`~sb3_mavsn.models.load_model` takes (a ``.pt`` or
         ``.zip`` path or ``"pretrained"``).
     :param deterministic: take the most probable action instead.
+    :param env_id: with a ``.zip`` path: the id (and ``options``) whose spaces the file is read for.
     """
 
-    def __init__(self, model: object, deterministic: bool = False) -> None:
+    def __init__(
+        self, model: object, deterministic: bool = False, env_id: str = "MAVSN-v0", **options: object
+    ) -> None:
         if isinstance(model, str | os.PathLike):
             from sb3_mavsn.models import load_model
 
-            model = load_model(model)
+            model = load_model(model, False, env_id, **options)
         self.model = model
         self.deterministic = deterministic
         self._rng = np.random.default_rng()

@@ -25,6 +25,7 @@ import multiprocessing
 import os
 import sys
 from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -38,6 +39,7 @@ from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.controllers import CONTROLLERS, Controller, PolicyController, make_controller
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
 from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
+from sb3_mavsn.processes import one_torch_thread
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps
 
@@ -166,7 +168,10 @@ def evaluate(
         raise ValueError(f"workers is {workers!r}; expected a positive integer")
     records = []
     counts = sorted({1, *agents})
-    pool = None if workers == 1 else multiprocessing.get_context("spawn").Pool(workers, initializer=_one_thread)
+    pool = None
+    if workers > 1:
+        context = multiprocessing.get_context("spawn")
+        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=one_torch_thread)
     try:
         for objects_set in objects:
             for n in counts:
@@ -174,24 +179,18 @@ def evaluate(
                 indices = task_indices(env.num_tasks, episodes)
                 if pool is None:
                     records += run_tasks(env, controller_factory(env.config), indices, seed, progress)
-                else:
-                    chunks = [list(c) for c in np.array_split(indices, workers) if len(c)]
-                    jobs = [(env_id, n, objects_set, options, controller_factory, c, seed) for c in chunks]
-                    records += [r for chunk in pool.starmap(_run_chunk, jobs) for r in chunk]
+                else:  # a worker that dies raises BrokenProcessPool here instead of hanging
+                    chunks = [[int(i) for i in c] for c in np.array_split(indices, workers) if len(c)]
+                    jobs = [
+                        pool.submit(_run_chunk, env_id, n, objects_set, options, controller_factory, chunk, seed)
+                        for chunk in chunks
+                    ]
+                    records += [r for job in jobs for r in job.result()]
                 env.close()
     finally:
         if pool is not None:
-            pool.close()
-            pool.join()
+            pool.shutdown(wait=True, cancel_futures=True)
     return records
-
-
-def _one_thread() -> None:
-    """Worker start: one torch thread per process, so that the workers do not fight over cores."""
-    os.environ["OMP_NUM_THREADS"] = "1"
-    import torch
-
-    torch.set_num_threads(1)
 
 
 def _run_chunk(
@@ -206,7 +205,7 @@ def _run_chunk(
     """One worker's share of a cell (see :func:`evaluate`)."""
     env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
     try:
-        return run_tasks(env, factory(env.config), [int(i) for i in indices], seed)
+        return run_tasks(env, factory(env.config), indices, seed)
     finally:
         env.close()
 

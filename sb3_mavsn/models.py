@@ -7,13 +7,12 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-import sb3_mavsn
+from sb3_mavsn.envs.registration import make_parallel_env
 
 PRETRAINED = "pretrained"
 """The ``--model`` name of the shipped policy."""
 PRETRAINED_MODEL = Path(__file__).resolve().parent / "policies" / "weights" / "pretrained_ppo.pt"
 """The shipped trained policy, a :mod:`sb3_mavsn.safe_load` policy file (``python -m sb3_mavsn.training.shipping``)."""
-
 
 
 def load_model(
@@ -62,7 +61,7 @@ def load_model(
 
 def env_spaces(env_id: str, **options: object) -> tuple[object, object]:
     """The observation and action spaces of one agent of ``env_id`` with ``options``."""
-    env = sb3_mavsn.parallel_env(env_id, split="test", **options)
+    env = make_parallel_env(env_id, split="test", **options)
     agent = env.possible_agents[0]
     found = env.observation_space(agent), env.action_space(agent)
     env.close()

@@ -101,9 +101,7 @@ def box_room(
 def sample_observations(count: int, env_id: str = "MAVSN-v0", seed: int = 0, **options: object) -> list[dict]:
     """``count`` observations of the gymnasium ``env_id`` under random actions (seeded): inputs on which
     to compare two policies, e.g. a model and its reloaded copy."""
-    import gymnasium
-
-    import sb3_mavsn  # noqa: F401  (registers the ids)
+    import gymnasium  # the ids are registered: importing this module imported the package
 
     env = gymnasium.make(env_id, **options)
     observations = [env.reset(seed=seed)[0]]

@@ -19,6 +19,7 @@ gaps (docs/architecture.md, "Ecosystem facts"), all mended here in one place:
 
 from __future__ import annotations
 
+import functools
 import inspect
 from typing import Any
 
@@ -28,8 +29,8 @@ from stable_baselines3.common.vec_env import VecEnv, VecMonitor
 from supersuit.vector.markov_vector_wrapper import MarkovVectorEnv
 from supersuit.vector.sb3_vector_wrapper import SB3VecEnvWrapper
 
-import sb3_mavsn
 from sb3_mavsn.checks import is_int
+from sb3_mavsn.envs.registration import make_parallel_env
 
 
 class PicklableVecMonitor(VecMonitor):
@@ -114,7 +115,7 @@ class SeededSB3VecEnv(SB3VecEnvWrapper):
 def in_process_vec_env(env_id: str, num_agents: int, n_envs: int, options: dict[str, Any]) -> SeededSB3VecEnv:
     """``n_envs`` copies in this process, unmonitored (what a :class:`~sb3_mavsn.vec_workers.WorkerVecEnv`
     worker runs for its block)."""
-    par_env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
+    par_env = make_parallel_env(env_id, num_agents=num_agents, **options)
     markov = FinalInfoMarkovVectorEnv(par_env)
     return SeededSB3VecEnv(supersuit.concat_vec_envs_v1(markov, n_envs, num_cpus=0, base_class="gymnasium"))
 
@@ -137,10 +138,11 @@ def make_vec_env(
     if not is_int(workers) or not 0 <= workers <= n_envs:
         raise ValueError(f"workers is {workers!r}; expected 0 (this process) .. n_envs ({n_envs})")
     if workers:
-        sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).close()  # bad options fail here, in one line
+        make_parallel_env(env_id, num_agents=num_agents, **options).close()  # bad options fail here, in one line
         from sb3_mavsn.vec_workers import WorkerVecEnv
 
-        vec: VecEnv = WorkerVecEnv(env_id, num_agents, n_envs, workers, options)
+        build = functools.partial(in_process_vec_env, env_id, num_agents, options=options)
+        vec: VecEnv = WorkerVecEnv(build, n_envs, workers)
     else:
         vec = in_process_vec_env(env_id, num_agents, n_envs, options)
     if seed is not None:

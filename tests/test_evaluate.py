@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import os
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 
 import pytest
@@ -195,3 +197,15 @@ def test_two_workers_give_the_records_of_one(spec: ControllerSpec) -> None:
 def test_workers_must_be_positive() -> None:
     with pytest.raises(ValueError, match="workers is 0"):
         evaluate.evaluate("MAVSN-v0", ControllerSpec(), [1], episodes=1, workers=0)
+
+
+class _DiesInTheWorker:
+    """A controller factory whose worker process exits at once (as an out-of-memory kill would)."""
+
+    def __call__(self, config: object) -> object:
+        os._exit(3)
+
+
+def test_a_worker_that_dies_is_an_error_not_a_hang() -> None:
+    with pytest.raises(BrokenProcessPool):
+        evaluate.evaluate("MAVSN-v0", _DiesInTheWorker(), [1], episodes=2, progress=False, workers=2)

@@ -2,8 +2,10 @@
 
 Every ``import`` statement of every module counts, including those inside functions (a lazy
 import is still a dependency). A module may import modules of its own layer and of the layers
-below it, never above; nothing below the SB3 layer imports ``stable_baselines3``; and
-``import sb3_mavsn`` loads neither torch nor SB3.
+below it, never above; the package facade (``import sb3_mavsn``: ``parallel_env`` and
+``make_vec_env``) counts as the SB3 plugin layer, where ``make_vec_env`` lives; relative imports
+are refused (the checker could not place them); nothing below the SB3 layer imports
+``stable_baselines3``; and ``import sb3_mavsn`` loads neither torch nor SB3.
 """
 
 from __future__ import annotations
@@ -17,11 +19,13 @@ from pathlib import Path
 import pytest
 
 PACKAGE = Path(__file__).resolve().parents[1] / "sb3_mavsn"
+FACADE = "__init__"
+"""The unit of ``import sb3_mavsn`` itself."""
 
 LAYERS: tuple[frozenset[str], ...] = tuple(
     frozenset(layer)
     for layer in (
-        {"checks", "atomic", "cli", "weights_io"},  # base utilities, free of domain knowledge
+        {"checks", "atomic", "cli", "weights_io", "processes"},  # base utilities, free of domain knowledge
         {"world"},
         {"sim"},
         {"scenes"},
@@ -29,7 +33,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         {"comm"},
         {"planning"},
         {"envs", "metrics", "testing"},
-        {"vec_env", "vec_workers", "policies", "safe_load", "models"},  # the SB3 plugin layer
+        {"vec_env", "vec_workers", "policies", "safe_load", "models", FACADE},  # the SB3 plugin layer
         {"controllers"},
         {"training", "train", "evaluate"},
         {"bench", "benchmarks"},
@@ -40,7 +44,7 @@ SB3_LAYER = next(i for i, layer in enumerate(LAYERS) if "policies" in layer)
 
 def _unit(module: str) -> str:
     """The layer unit of a dotted module name inside the package (its first component)."""
-    return module.split(".")[1]
+    return module.split(".")[1] if "." in module else FACADE
 
 
 def _layer_of(unit: str) -> int:
@@ -67,8 +71,9 @@ def _imports(path: Path) -> set[str]:
     for node in ast.walk(ast.parse(path.read_text(), str(path))):
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module)
+        elif isinstance(node, ast.ImportFrom):
+            assert node.level == 0, f"{path}:{node.lineno}: a relative import; write the absolute module path"
+            names.add(str(node.module))
             names.update(f"{node.module}.{alias.name}" for alias in node.names)
     return names
 
@@ -82,13 +87,15 @@ def test_a_module_imports_only_its_own_layer_and_those_below(module: str, path: 
     above = sorted(
         name
         for name in _imports(path)
-        if name.startswith("sb3_mavsn.") and _known_unit(name) and _layer_of(_unit(name)) > own
+        if (name == "sb3_mavsn" or name.startswith("sb3_mavsn.")) and _known_unit(name) and _layer_of(_unit(name)) > own
     )
     assert not above, f"{module} (layer {own}) imports {above} from layers above it"
 
 
 def _known_unit(name: str) -> bool:
     """Whether ``name`` lies in a unit of the source tree (not the suite data, ``sb3_mavsn.suite``)."""
+    if _unit(name) == FACADE:
+        return True
     return (PACKAGE / _unit(name)).is_dir() or (PACKAGE / f"{_unit(name)}.py").is_file()
 
 
@@ -112,6 +119,11 @@ def test_the_layer_test_sees_an_upward_import(tmp_path: Path) -> None:
     source.write_text("def f():\n    from sb3_mavsn.policies.spatial import SpatialMAVSNPolicy\n")
     found = {n for n in _imports(source) if n.startswith("sb3_mavsn.")}
     assert any(_layer_of(_unit(n)) > _layer_of("sim") for n in found)
+    source.write_text("import sb3_mavsn\n")  # the facade sits in the SB3 layer, above the environments
+    assert _layer_of(_unit(next(iter(_imports(source))))) > _layer_of("envs")
+    source.write_text("from .parallel import MAVSNParallelEnv\n")
+    with pytest.raises(AssertionError, match="relative import"):
+        _imports(source)
 
 
 def test_importing_the_package_loads_neither_torch_nor_sb3() -> None:

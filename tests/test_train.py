@@ -141,6 +141,7 @@ def test_train_config_is_built_by_keyword_and_names_bad_flags() -> None:
         TrainConfig("ppo")  # type: ignore[misc]
     with pytest.raises(ValueError, match="--workers is 3"):
         TrainConfig(n_envs=2, workers=3)
-    assert TrainConfig(n_envs=4).worker_processes(2) == 2
-    assert TrainConfig(n_envs=1).worker_processes(2) == 0
+    assert TrainConfig(n_envs=4, workers=None).worker_processes(2) == 2
+    assert TrainConfig(n_envs=1, workers=None).worker_processes(2) == 0
+    assert TrainConfig(n_envs=4).worker_processes(2) == 0
     assert TrainConfig(n_envs=3, workers=0).worker_processes(2) == 0

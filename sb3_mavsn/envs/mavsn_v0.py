@@ -21,8 +21,8 @@ from pettingzoo import AECEnv
 from pettingzoo.utils.conversions import parallel_to_aec_wrapper
 from pettingzoo.utils.wrappers import OrderEnforcingWrapper
 
-import sb3_mavsn
 from sb3_mavsn.envs.parallel import MAVSNParallelEnv
+from sb3_mavsn.envs.registration import make_parallel_env
 
 __all__ = ["env", "parallel_env", "raw_env"]
 
@@ -34,7 +34,7 @@ def parallel_env(
 
     :raises ValueError: for an unknown id or option, or a bad value.
     """
-    return sb3_mavsn.parallel_env(env_id, num_agents=num_agents, max_cycles=max_cycles, **options)
+    return make_parallel_env(env_id, num_agents=num_agents, max_cycles=max_cycles, **options)
 
 
 def raw_env(**kwargs: Any) -> AECEnv:

@@ -39,6 +39,19 @@ def spec_options(env_id: str) -> dict[str, Any]:
     return dict(specs[env_id]["options"])
 
 
+def make_parallel_env(env_id: str, num_agents: int = 1, **options: Any) -> Any:
+    """The PettingZoo ``ParallelEnv`` of a registered id with ``num_agents`` agents (what
+    :func:`sb3_mavsn.parallel_env` returns).
+
+    :param options: any :class:`~sb3_mavsn.envs.config.EnvConfig` option or ``render_mode``,
+        overriding the id's defaults.
+    :raises ValueError: for an unknown id or option, or a bad value.
+    """
+    from sb3_mavsn.envs.parallel import MAVSNParallelEnv  # not at import: ``import sb3_mavsn`` stays light
+
+    return MAVSNParallelEnv(**{**spec_options(env_id), **options, "num_agents": num_agents})
+
+
 def register_envs() -> None:
     """Register every suite id with gymnasium (idempotent)."""
     for env_id, spec in suite_specs().items():

@@ -501,7 +501,7 @@ def _check_graph(graph: Any, where: str) -> nx.Graph:
             raise ValueError(f"{edge} has count {count!r}; expected a non-negative integer")
         relations = data.get("relations")
         if not isinstance(relations, dict) or not all(
-            isinstance(k, str) and isinstance(v, int) and not isinstance(v, bool) and v >= 0
+            isinstance(k, str) and is_int(v) and v >= 0
             for k, v in relations.items()
         ):
             raise ValueError(f"{edge} has relations {relations!r}; expected a map kind -> non-negative integer")

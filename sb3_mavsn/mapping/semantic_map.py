@@ -52,7 +52,7 @@ from functools import lru_cache
 import numpy as np
 from numba import njit
 
-from sb3_mavsn.checks import is_integer
+from sb3_mavsn.checks import is_integer, is_real
 from sb3_mavsn.mapping.pooling import max_pool
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
@@ -158,11 +158,7 @@ def camera_pose(
     """
     values = {"x": x, "z": z, "yaw": yaw, "horizon": horizon, "camera_height": camera_height}
     for name, value in values.items():
-        if (
-            isinstance(value, bool)
-            or not isinstance(value, int | float | np.integer | np.floating)
-            or not math.isfinite(value)
-        ):
+        if not is_real(value) or not math.isfinite(value):
             raise ValueError(f"{name} is {value!r}; expected a finite number")
     return CameraPose(
         camera_rotation(float(yaw), float(horizon)), (float(x), float(camera_height), float(z)), _focal(width, height)

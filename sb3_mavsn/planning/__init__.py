@@ -1,1 +1,2 @@
-"""The low-level planner: breadth-first search on an agent's own occupancy map."""
+"""The low level of the hierarchical decision: breadth-first search on an agent's own occupancy
+map, the Found/Done rules and the macro step that runs every agent's low level in lock-step."""

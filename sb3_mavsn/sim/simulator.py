@@ -96,11 +96,7 @@ class Simulator:
     def __init__(
         self, scene: Scene, num_agents: int, width: int = 128, height: int = 128, view_cache: int = VIEW_CACHE
     ) -> None:
-        if (
-            isinstance(num_agents, bool)
-            or not isinstance(num_agents, int | np.integer)
-            or not 1 <= num_agents <= MAX_AGENTS
-        ):
+        if not is_integer(num_agents) or not 1 <= num_agents <= MAX_AGENTS:
             raise ValueError(f"num_agents is {num_agents!r}; expected an integer in 1..{MAX_AGENTS}")
         self.scene = scene
         self.num_agents = int(num_agents)

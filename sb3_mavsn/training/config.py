@@ -21,8 +21,9 @@ class TrainConfig:
     :param timesteps: agent decisions to train for; 0 with imitation: imitation only (``--timesteps``).
     :param seed: seeds the env copies, the model and the imitation (``--seed``).
     :param n_envs: env copies, each with ``num_agents`` slots (``--n-envs``).
-    :param workers: worker processes for the copies, 0 (this process) .. ``n_envs``; ``None``:
-        one per copy up to the machine's cores when ``n_envs > 1`` (``--workers``).
+    :param workers: worker processes for the copies, 0 (this process, the default here) ..
+        ``n_envs``; ``None``: one per copy up to the machine's cores when ``n_envs > 1`` (the
+        command's default, ``--workers``).
     :param config: RL-Zoo YAML of hyperparameters (``--config``).
     :param out: the run folder (``--out``).
     :param resume: continue from the newest good checkpoint in ``out`` (``--resume``).
@@ -45,7 +46,7 @@ class TrainConfig:
     timesteps: int = 15_000
     seed: int = 0
     n_envs: int = 2
-    workers: int | None = None
+    workers: int | None = 0
     config: str | None = None
     out: str = "runs/train"
     resume: bool = False

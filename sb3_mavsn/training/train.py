@@ -214,7 +214,8 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     ``imitate_rounds`` DAgger rounds of that many decisions, ``imitate_epochs`` epochs each,
     teacher noise ``imitate_noise``) on the training tasks before PPO or A2C starts; the clone is
     saved as ``out/imitation.zip`` after every round. The env copies run in worker processes
-    (:meth:`TrainConfig.worker_processes`), which changes speed, not results.
+    (:meth:`TrainConfig.worker_processes`), which changes speed, not results; the returned
+    model's env holds them (``model.env.close()`` stops them), and a failed run stops them.
     """
     started = time.monotonic()
     cfg = config
@@ -241,58 +242,62 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     vec = sb3_mavsn.make_vec_env(
         env_id, num_agents=num_agents, n_envs=cfg.n_envs, seed=seed, workers=workers, **training
     )
-    arguments = {k: v for k, v in hyper.items() if k != "policy"}
-    model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
-    if found is not None:
-        restore(model, found[0])
-        print(f"resuming from {found[0]} ({model.num_timesteps} decisions)", file=sys.stderr, flush=True)
-    imitation = previous.get("imitation", [])
-    if cfg.imitate_decisions:
-        from sb3_mavsn.training.imitation import imitate
+    try:  # the env copies may run in worker processes: stop them when training fails
+        arguments = {k: v for k, v in hyper.items() if k != "policy"}
+        model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
+        if found is not None:
+            restore(model, found[0])
+            print(f"resuming from {found[0]} ({model.num_timesteps} decisions)", file=sys.stderr, flush=True)
+        imitation = previous.get("imitation", [])
+        if cfg.imitate_decisions:
+            from sb3_mavsn.training.imitation import imitate
 
-        log = functools.partial(print, file=sys.stderr, flush=True)
-        imitation = imitate(
-            model, env_id, num_agents, cfg.imitate_decisions, rounds=cfg.imitate_rounds, epochs=cfg.imitate_epochs,
-            seed=seed, log=log, noise=cfg.imitate_noise,
-            after_round=lambda _: save_atomic(model, os.path.join(out, "imitation.zip")), **training,
-        )  # fmt: skip
+            log = functools.partial(print, file=sys.stderr, flush=True)
+            imitation = imitate(
+                model, env_id, num_agents, cfg.imitate_decisions, rounds=cfg.imitate_rounds, epochs=cfg.imitate_epochs,
+                seed=seed, log=log, noise=cfg.imitate_noise,
+                after_round=lambda _: save_atomic(model, os.path.join(out, "imitation.zip")), **training,
+            )  # fmt: skip
 
-    def write_record() -> None:
-        record = {
-            "algo": algo,
-            "env": env_id,
-            "agents": num_agents,
-            "seed": seed,
-            "n_envs": cfg.n_envs,
-            "workers": workers,
-            "options": options,
-            "timesteps": model.num_timesteps,
-            "hyperparameters": hyper,
-            "imitation": imitation,
-            "commands": [*previous.get("commands", []), *([cfg.command] if cfg.command else [])],
-            "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
-        }
-        atomic_write_bytes(os.path.join(out, RUN_RECORD), json.dumps(record, indent=1).encode())
+        def write_record() -> None:
+            record = {
+                "algo": algo,
+                "env": env_id,
+                "agents": num_agents,
+                "seed": seed,
+                "n_envs": cfg.n_envs,
+                "workers": workers,
+                "options": options,
+                "timesteps": model.num_timesteps,
+                "hyperparameters": hyper,
+                "imitation": imitation,
+                "commands": [*previous.get("commands", []), *([cfg.command] if cfg.command else [])],
+                "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
+            }
+            atomic_write_bytes(os.path.join(out, RUN_RECORD), json.dumps(record, indent=1).encode())
 
-    evaluate = held_out_evaluator(env_id, num_agents, cfg.eval_episodes, seed, held_out) if cfg.eval_every else None
-    callback = CheckpointAndEvaluate(out, cfg.checkpoint_every, cfg.eval_every, evaluate, write_record)
+        evaluate = held_out_evaluator(env_id, num_agents, cfg.eval_episodes, seed, held_out) if cfg.eval_every else None
+        callback = CheckpointAndEvaluate(out, cfg.checkpoint_every, cfg.eval_every, evaluate, write_record)
 
-    try:
-        if cfg.timesteps:
-            model.learn(
-                cfg.timesteps,
-                callback=CallbackList([callback]),
-                progress_bar=cfg.progress,
-                reset_num_timesteps=found is None,
-                tb_log_name=algo,
-            )
-    except KeyboardInterrupt:
-        path = callback.checkpoint()
-        print(f"\ninterrupted: saved {path}", file=sys.stderr)
+        try:
+            if cfg.timesteps:
+                model.learn(
+                    cfg.timesteps,
+                    callback=CallbackList([callback]),
+                    progress_bar=cfg.progress,
+                    reset_num_timesteps=found is None,
+                    tb_log_name=algo,
+                )
+        except KeyboardInterrupt:
+            path = callback.checkpoint()
+            print(f"\ninterrupted: saved {path}", file=sys.stderr)
+            raise
+        save_atomic(model, os.path.join(out, "model.zip"))
+        write_record()
+        return model
+    except BaseException:
+        vec.close()
         raise
-    save_atomic(model, os.path.join(out, "model.zip"))
-    write_record()
-    return model
 
 
 def final_evaluation(
@@ -391,6 +396,7 @@ def main(argv: list[str] | None = None) -> int:
         return 130
     path = os.path.join(args.out, "model.zip")
     print(f"trained {model.num_timesteps} decisions in {time.monotonic() - start:.0f} s: {path}")
+    model.env.close()  # the env copies' worker processes
     if args.final_eval_episodes:
         table = final_evaluation(
             model, args.algo, args.env, args.agents, args.final_eval_episodes, args.seed, options, args.out

@@ -11,6 +11,7 @@ import numpy as np
 FIELD_OF_VIEW_DEG = 90.0
 """Horizontal field of view, as AI2-THOR's default camera."""
 
+
 def camera_rotation(yaw_deg: float, horizon_deg: float) -> np.ndarray:
     """Camera-to-world rotation; columns are the camera's right, up and forward axes.
 
