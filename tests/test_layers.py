@@ -39,6 +39,8 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         {"bench", "benchmarks"},
     )
 )
+CLI_ALIASES = {"sb3_mavsn.policies.shipping": "python -m sb3_mavsn.policies.shipping, a documented command"}
+"""Modules that only forward a command to its new home above them (nothing imports them)."""
 SB3_LAYER = next(i for i, layer in enumerate(LAYERS) if "policies" in layer)
 
 
@@ -83,6 +85,8 @@ MODULES = _modules()
 
 @pytest.mark.parametrize(("module", "path"), MODULES, ids=[m for m, _ in MODULES])
 def test_a_module_imports_only_its_own_layer_and_those_below(module: str, path: Path) -> None:
+    if module in CLI_ALIASES:
+        return
     own = _layer_of(_unit(module))
     above = sorted(
         name
@@ -132,3 +136,8 @@ def test_importing_the_package_loads_neither_torch_nor_sb3() -> None:
     loaded = set(json.loads(out.stdout))
     assert not loaded & {"torch", "stable_baselines3"}, sorted(loaded & {"torch", "stable_baselines3"})
     assert "sb3_mavsn.envs.registration" in loaded  # the probe did import the package
+
+
+def test_nothing_imports_a_command_alias() -> None:
+    importers = sorted(m for m, path in MODULES if set(CLI_ALIASES) & _imports(path))
+    assert not importers, importers
