@@ -230,6 +230,16 @@ def _insert(keys: np.ndarray, bits: np.ndarray, touched: np.ndarray, n_touched: 
     return n_touched
 
 
+@njit(cache=True, inline="always")
+def _bit_count(x: np.uint64, cap: int) -> int:
+    """Set bits of ``x``, at most ``cap``."""
+    count = 0
+    while x != np.uint64(0) and count < cap:
+        x &= x - np.uint64(1)
+        count += 1
+    return count
+
+
 @njit(cache=True)
 def _update_kernel(
     semantic: np.ndarray,
@@ -246,19 +256,23 @@ def _update_kernel(
     keys: np.ndarray,
     bits: np.ndarray,
     touched: np.ndarray,
+    occupied_bits: np.ndarray,
+    occupied_touched: np.ndarray,
     data: np.ndarray,
     present: np.ndarray,
 ) -> None:
     """Project one frame and max-merge its per-column voxel counts into ``data`` ``(K + 2, L, W)``.
 
-    A (column, channel) pair's voxels of this frame collect as bits of one uint64 in a hash
-    table keyed by ``column * (K + 1) + channel``; its count is the number of set bits. Every
-    channel the frame writes is flagged in ``present``.
+    A (column, class) pair's voxels of this frame collect as bits of one uint64 in a hash table
+    keyed by ``column * (K + 1) + class``; the occupied channel, which most pixels feed, has a
+    dense uint64 per column instead (``occupied_bits``, zero between frames). A count is the
+    number of set bits. Every channel the frame writes is flagged in ``present``.
     """
     H, W = semantic.shape
     K = data.shape[0] - 2
     Wm = data.shape[2]
     n_touched = 0
+    n_occupied = 0
     for i in range(H):
         for j in range(W):
             label = semantic[i, j]
@@ -274,15 +288,22 @@ def _update_kernel(
             if label >= NUM_STRUCTURE_LABELS:
                 n_touched = _insert(keys, bits, touched, n_touched, col * (K + 1) + label - NUM_STRUCTURE_LABELS, h)
             if label != AGENT_LABEL and band_lo <= py <= band_hi:
-                n_touched = _insert(keys, bits, touched, n_touched, col * (K + 1) + K, h)
+                if occupied_bits[col] == np.uint64(0):
+                    occupied_touched[n_occupied] = col
+                    n_occupied += 1
+                occupied_bits[col] |= np.uint64(1) << np.uint64(h)
+    for n in range(n_occupied):
+        col = occupied_touched[n]
+        count = _bit_count(occupied_bits[col], cap)
+        ci, cj = col // Wm, col % Wm
+        if data[K, ci, cj] < count:
+            data[K, ci, cj] = count
+        present[K] = True
+        occupied_bits[col] = np.uint64(0)
     for n in range(n_touched):
         slot = touched[n]
         key = keys[slot]
-        x = bits[slot]
-        count = 0
-        while x != np.uint64(0) and count < cap:
-            x &= x - np.uint64(1)
-            count += 1
+        count = _bit_count(bits[slot], cap)
         ch = key % (K + 1)
         col = key // (K + 1)
         ci, cj = col // Wm, col % Wm
@@ -350,6 +371,8 @@ class SemanticMap:
         self._keys = np.empty(0, dtype=np.int64)
         self._bits = np.empty(0, dtype=np.uint64)
         self._touched = np.empty(0, dtype=np.int64)
+        self._occupied_bits = np.empty(0, dtype=np.uint64)
+        self._occupied_touched = np.empty(0, dtype=np.int64)
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -386,12 +409,17 @@ class SemanticMap:
         return (self._data[index] > 0).any(axis=0)
 
     def _scratch(self, pixels: int) -> None:
-        """Size the per-frame hash table for up to two keys per pixel at load <= 1/2."""
-        if self._touched.shape[0] < 2 * pixels:
-            size = _next_power_of_two(4 * pixels)
+        """Size the per-frame hash table for one class key per pixel at load <= 1/2, and the
+        occupied channel's per-column bits (on the first frame: maps that only merge need none)."""
+        if self._touched.shape[0] < pixels:
+            size = _next_power_of_two(2 * pixels)
             self._keys = np.full(size, -1, dtype=np.int64)
             self._bits = np.zeros(size, dtype=np.uint64)
-            self._touched = np.empty(2 * pixels, dtype=np.int64)
+            self._touched = np.empty(pixels, dtype=np.int64)
+        if not self._occupied_bits.size:
+            columns = self.frame.shape[0] * self.frame.shape[1]
+            self._occupied_bits = np.zeros(columns, dtype=np.uint64)
+            self._occupied_touched = np.empty(columns, dtype=np.int64)
 
     def update(
         self,
@@ -423,7 +451,8 @@ class SemanticMap:
         _update_kernel(
             semantic, depth, pose.rotation, cx, cy, cz, pose.focal, self._bounds,
             OCCUPIED_MIN_HEIGHT, cy + OCCUPIED_HEADROOM, self.cap,
-            self._keys, self._bits, self._touched, self._data, self._present,
+            self._keys, self._bits, self._touched, self._occupied_bits, self._occupied_touched,
+            self._data, self._present,
         )  # fmt: skip
 
     def merge(self, other: SemanticMap | np.ndarray) -> None:
