@@ -406,6 +406,9 @@ class SemanticMap:
         index = np.asarray(channels, dtype=np.int64).reshape(-1)
         if index.size and (index.min() < 0 or index.max() >= NUM_CHANNELS):
             raise ValueError(f"channels {list(channels)!r}; expected indices in 0..{NUM_CHANNELS - 1}")
+        index = index[self._present[index]]  # a channel that holds nothing marks nothing
+        if len(index) == 1:  # the planner's obstacle layer, every primitive step: no stacked copy
+            return self._data[index[0]] > 0
         return (self._data[index] > 0).any(axis=0)
 
     def _scratch(self, pixels: int) -> None:
