@@ -2,10 +2,10 @@
 
 A decision is one agent's sub-goal; each ``step()`` runs the BFS low level for up to d = 10
 primitive steps with rendering, segmentation, mapping, key-object maps, communication and
-the observations of every agent. Random sub-goals drive the env over several test tasks;
-the first reset (JIT compilation, scene generation) is not timed. Maps travel raw (the default
-codec), except for the ``_autoencoder`` figure and the ``_paper`` one: the paper's own setting,
-learned segmentation and the autoencoder channel.
+the observations of every agent. Random sub-goals drive the env over several test tasks
+(their resets are timed); a first reset and step (scene generation, loading every JIT kernel)
+are not. Maps travel raw (the default codec), except for the ``_autoencoder`` figure and the
+``_paper`` one: the paper's own setting, learned segmentation and the autoencoder channel.
 """
 
 from __future__ import annotations
@@ -28,7 +28,8 @@ def decisions_per_second(
     """Agent decisions per second of ``env_id`` with random sub-goals."""
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, split="test", segmentation=segmentation, codec=codec)
     rng = np.random.default_rng(seed)
-    env.reset(seed=seed)
+    env.reset(seed=seed)  # untimed warm-up: scene generation and the first use of every kernel
+    env.step({a: 0 for a in env.agents})
     steps, elapsed, episode = 0, 0.0, 0
     while steps * num_agents < decisions:
         start = time.perf_counter()

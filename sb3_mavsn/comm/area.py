@@ -78,8 +78,7 @@ def receivers(positions: np.ndarray, yaws: np.ndarray, sender: int) -> list[int]
     if not 0 <= sender < len(positions):
         raise ValueError(f"sender {sender!r} is out of range 0..{len(positions) - 1}")
     sx, sz = positions[sender]
+    area = view_triangle(sx, sz, float(yaws[sender]))  # once per sender, as in_comm_area draws it
     return [
-        a
-        for a in range(len(positions))
-        if a != sender and in_comm_area(sx, sz, float(yaws[sender]), positions[a, 0], positions[a, 1])
+        a for a in range(len(positions)) if a != sender and distance_to_triangle(positions[a], area) <= COMM_MARGIN
     ]
