@@ -175,7 +175,7 @@ def evaluate(
     try:
         for objects_set in objects:
             for n in counts:
-                env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+                env = _cell_env(env_id, n, objects_set, options)
                 indices = task_indices(env.num_tasks, episodes)
                 if pool is None:
                     records += run_tasks(env, controller_factory(env.config), indices, seed, progress)
@@ -193,6 +193,11 @@ def evaluate(
     return records
 
 
+def _cell_env(env_id: str, n: int, objects_set: str, options: dict[str, object]) -> object:
+    """The test-split env of one (objects, N) cell."""
+    return sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+
+
 def _run_chunk(
     env_id: str,
     n: int,
@@ -203,7 +208,7 @@ def _run_chunk(
     seed: int,
 ) -> list[EpisodeRecord]:
     """One worker's share of a cell (see :func:`evaluate`)."""
-    env = sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+    env = _cell_env(env_id, n, objects_set, options)
     try:
         return run_tasks(env, factory(env.config), indices, seed)
     finally:

@@ -12,7 +12,6 @@ each) go to every other agent in every sharing mode, so every agent knows when t
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from typing import TYPE_CHECKING
 
@@ -57,8 +56,9 @@ class CommProtocol:
                 self.meter.map_round(sender, [])
                 continue
             decoded: SemanticMap | np.ndarray
-            if self._links is None:  # the raw map: receivers merge the sender's map as it is
-                decoded, size = semantic_map, math.prod(semantic_map.shape)
+            size: int | None = None  # the raw map: the meter's message_bytes; receivers merge it as it is
+            if self._links is None:
+                decoded = semantic_map
             else:
                 data = semantic_map.data
                 message = self._links[sender].send(data)
