@@ -13,6 +13,7 @@ import numpy as np
 
 from sb3_mavsn.mapping.keyobjects import KeyObjectMapper
 from sb3_mavsn.mapping.semantic_map import MapFrame, SemanticMap
+from sb3_mavsn.planning.found_memory import FoundMemory
 from sb3_mavsn.world.pose import Pose
 
 
@@ -23,6 +24,8 @@ class AgentKnowledge:
     own: SemanticMap
     fused: SemanticMap
     keys: KeyObjectMapper
+    memory: FoundMemory
+    """Where this agent's Founds failed (so that it does not repeat them)."""
     found: set[str] = field(default_factory=set)
     blocked: set[tuple[int, int]] = field(default_factory=set)
     """Grid points where a MoveAhead of the current sub-goal failed."""
@@ -36,4 +39,9 @@ class AgentKnowledge:
 
     @classmethod
     def new(cls, frame: MapFrame, targets: tuple[str, ...], related: tuple[str, ...]) -> AgentKnowledge:
-        return cls(own=SemanticMap(frame), fused=SemanticMap(frame), keys=KeyObjectMapper(targets, related))
+        return cls(
+            own=SemanticMap(frame),
+            fused=SemanticMap(frame),
+            keys=KeyObjectMapper(targets, related),
+            memory=FoundMemory(frame),
+        )

@@ -79,7 +79,7 @@ from sb3_mavsn.envs.teacher import teacher_subgoal
 from sb3_mavsn.mapping.prior import load_graph, related_categories
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MapFrame
 from sb3_mavsn.perception.segmenters import make_segmenter
-from sb3_mavsn.planning.lowlevel import low_level_action, macro_step
+from sb3_mavsn.planning.lowlevel import low_level_action, macro_step, remember_failed_found, visible_near_targets
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.scenes.tasks import Task, load_task_set
 from sb3_mavsn.sim.navgrid import YAW_STEP
@@ -238,6 +238,18 @@ class MAVSNParallelEnv(ParallelEnv):
             min_pixels=sim.min_pixels,
             horizon=self.config.horizon,
             first=first,
+            memory=know.memory,
+            position=sim.position(a),
+        )
+
+    def _claimed_targets(self, a: int) -> tuple[str, ...]:
+        """The unfound targets agent ``a``'s own perception shows within reach (what its Found claims)."""
+        sim, know = self._sim, self._know[a]
+        assert sim is not None and know.semantic is not None and know.depth is not None
+        remaining = tuple(t for t in sim.targets if t not in know.found)
+        pose = sim.poses[a]
+        return visible_near_targets(
+            know.semantic, know.depth, pose, remaining, sim.min_pixels, know.memory, sim.position(a)
         )
 
     def _primitive_step(self, actions: list[int]) -> tuple[list[float], bool]:
@@ -245,6 +257,7 @@ class MAVSNParallelEnv(ParallelEnv):
         sim, comm = self._sim, self._comm
         assert sim is not None and comm is not None
         before = [sim.poses[a] for a in range(sim.num_agents)]
+        claimed = {a: self._claimed_targets(a) for a, act in enumerate(actions) if act == Action.FOUND}
         result = sim.step(actions)
         self._step_count += 1
         extra = [0.0] * sim.num_agents
@@ -258,6 +271,10 @@ class MAVSNParallelEnv(ParallelEnv):
             if act == Action.MOVE_AHEAD and not result.success[a]:
                 dx, dz = YAW_STEP[before[a].yaw]
                 know.blocked.add((before[a].gx + dx, before[a].gz + dz))
+            if a in claimed:
+                remember_failed_found(
+                    know.memory, claimed[a], result.found[a], know.semantic, know.depth, before[a], sim.position(a)
+                )
             if result.found[a]:
                 any_found = True
                 extra[a] += self.config.found_reward * len(result.found[a])

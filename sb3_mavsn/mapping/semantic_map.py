@@ -125,6 +125,13 @@ class MapFrame:
         j = int((min(max(z, z0), z1 - 1e-6) - z0) / CELL_SIZE)
         return i, j
 
+    def cells_of(self, xs: np.ndarray, zs: np.ndarray) -> np.ndarray:
+        """Map cells ``(P, 2)`` int64 of world points ``(xs[k], zs[k])``, as :meth:`cell_of` for each."""
+        x0, z0, x1, z1 = self.bounds
+        i = (np.clip(xs, x0, x1 - 1e-6) - x0) / CELL_SIZE
+        j = (np.clip(zs, z0, z1 - 1e-6) - z0) / CELL_SIZE
+        return np.stack([i.astype(np.int64), j.astype(np.int64)], axis=1)
+
     def cell_centre(self, i: int, j: int) -> tuple[float, float]:
         """World ``(x, z)`` of the centre of cell ``(i, j)``."""
         return self.bounds[0] + (i + 0.5) * CELL_SIZE, self.bounds[1] + (j + 0.5) * CELL_SIZE

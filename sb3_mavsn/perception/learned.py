@@ -52,16 +52,18 @@ class LearnedSegmenter(Segmenter):
         """
         if view.rgb is None:
             raise ValueError("view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
-        return self.segment_arrays(view.rgb[None], view.depth[None])[0]
+        return self.segment_arrays(view.rgb[None], view.depth[None], np.array([view.horizon]))[0]
 
     def segment_views(self, views: Sequence[View]) -> np.ndarray:
         """Labels ``(N, H, W)`` int16 of same-sized views, in one network pass."""
         if any(v.rgb is None for v in views):
             raise ValueError("a view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
-        return self.segment_arrays(np.stack([v.rgb for v in views]), np.stack([v.depth for v in views]))
+        rgb, depth = np.stack([v.rgb for v in views]), np.stack([v.depth for v in views])
+        return self.segment_arrays(rgb, depth, np.array([v.horizon for v in views]))
 
-    def segment_arrays(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8 and ``depth`` ``(N, H, W)`` metres.
+    def segment_arrays(self, rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray) -> np.ndarray:
+        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8, ``depth`` ``(N, H, W)`` metres
+        and camera ``horizons`` ``(N,)`` in degrees.
 
         The network was trained on 128x128 frames.
 
@@ -72,7 +74,10 @@ class LearnedSegmenter(Segmenter):
             raise ValueError(f"rgb has shape {rgb.shape} and dtype {rgb.dtype}; expected (N, H, W, 3) uint8, N >= 1")
         if depth.shape != rgb.shape[:3] or not np.issubdtype(depth.dtype, np.floating):
             raise ValueError(f"depth has shape {depth.shape} and dtype {depth.dtype}; expected {rgb.shape[:3]} float")
-        return self.net.predict(rgb, depth)
+        horizons = np.asarray(horizons, dtype=np.float64)
+        if horizons.shape != rgb.shape[:1] or not np.all(np.isfinite(horizons)):
+            raise ValueError(f"horizons has shape {horizons.shape}; expected ({rgb.shape[0]},) finite degrees")
+        return self.net.predict(rgb, depth, horizons)
 
 
 @lru_cache(maxsize=1)
@@ -91,7 +96,7 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
     for family in ("rooms", "apartments"):
         f = sample_frames(family, "test", 10, seed=3)
         blank = np.zeros(f.semantic.shape[1:], dtype=np.int32)
-        views += [View(c, d, s, blank) for c, d, s in zip(f.rgb, f.depth, f.semantic, strict=True)]
+        views += [View(c, d, s, blank, h) for c, d, s, h in zip(f.rgb, f.depth, f.semantic, f.horizon, strict=True)]
     threads = torch.get_num_threads()
     torch.set_num_threads(1)
     try:

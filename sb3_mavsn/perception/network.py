@@ -59,11 +59,15 @@ class NetConfig:
     :param num_labels: output classes.
     :param hidden: width of the region embeddings.
     :param rounds: message-passing rounds between adjacent regions.
+    :param upright: the height descriptors are heights above the camera along the world's
+        vertical (from the camera horizon, which every agent knows), not along the image's
+        vertical axis. Weights written before this option load with ``False``.
     """
 
     num_labels: int
     hidden: int = 256
     rounds: int = 2
+    upright: bool = False
 
     def to_dict(self) -> dict[str, object]:
         """Plain-type form for the weights file."""
@@ -76,7 +80,12 @@ class NetConfig:
         :raises ValueError: if a field is missing or malformed.
         """
         try:
-            config = cls(int(data["num_labels"]), int(data["hidden"]), int(data["rounds"]))  # type: ignore[call-overload]
+            config = cls(
+                int(data["num_labels"]),  # type: ignore[call-overload]
+                int(data["hidden"]),  # type: ignore[call-overload]
+                int(data["rounds"]),  # type: ignore[call-overload]
+                bool(data.get("upright", False)),
+            )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"architecture metadata is malformed: {exc!r}") from None
         if min(config.num_labels, config.hidden) <= 0 or config.rounds < 0:
@@ -136,15 +145,21 @@ class RegionNet(nn.Module):
         return self.classifier(e)
 
     @torch.inference_mode()
-    def predict(self, rgb: np.ndarray, depth: np.ndarray) -> np.ndarray:
-        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8 and ``depth`` ``(N, H, W)`` metres."""
-        graph = region_graph(rgb, depth)
+    def predict(self, rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None = None) -> np.ndarray:
+        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8 and ``depth`` ``(N, H, W)`` metres.
+
+        :param horizons: ``(N,)`` camera horizons in degrees; needed by an :attr:`NetConfig.upright` network.
+        :raises ValueError: if an upright network gets no horizons.
+        """
+        if self.config.upright and horizons is None:
+            raise ValueError("this segmenter reads heights along the world's vertical; pass the camera horizons")
+        graph = region_graph(rgb, depth, horizons if self.config.upright else None)
         logits = self(torch.from_numpy(graph.features), torch.from_numpy(graph.edges), torch.from_numpy(graph.weights))
         labels = logits.argmax(dim=1).to(torch.int16).numpy()
         return labels[graph.regions]
 
 
-def region_graph(rgb: np.ndarray, depth: np.ndarray) -> RegionGraph:
+def region_graph(rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None = None) -> RegionGraph:
     """Regions, descriptors and adjacency of a batch of frames.
 
     Descriptors of a region (pixels ``p``, depth ``d`` in metres, focal length ``f`` pixels):
@@ -153,20 +168,22 @@ def region_graph(rgb: np.ndarray, depth: np.ndarray) -> RegionGraph:
     mean and spread of log-brightness and the brightest pixel; top and bottom row, distance
     to the nearer side and width (fractions of the frame); mean row; whether it touches the
     frame border; log fill ratio of its bounding box; log aspect ratio; mean, min and max
-    camera-frame height (``-row offset / f * d``) and the log of its extent; mean
+    height above the camera (``-row offset / f * d`` along the image's vertical, or along the
+    world's vertical from ``horizons`` ``(N,)`` in degrees) and the log of its extent; mean
     brightness step between horizontal and between vertical neighbours (texture).
     """
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     depth = np.ascontiguousarray(depth, dtype=np.float32)
     n, h, w, _ = rgb.shape
     focal = 0.5 * w / math.tan(math.radians(FIELD_OF_VIEW_DEG) / 2)
+    tilt = np.zeros(n) if horizons is None else np.radians(np.asarray(horizons, dtype=np.float64).reshape(n))
     regions = np.empty((n, h, w), dtype=np.int64)
     features, edges, weights = [], [], []
     offset = 0
     for k in range(n):
         terms = _pixel_terms(rgb[k], _LOG1P, _BY_SUM)
         count = _find_regions(terms, depth[k], regions[k])
-        f, pairs = _describe(rgb[k], terms, depth[k], regions[k], count, focal)
+        f, pairs = _describe(rgb[k], terms, depth[k], regions[k], count, focal, math.sin(tilt[k]), math.cos(tilt[k]))
         e, wt = _adjacency(pairs, count)
         features.append(f)
         edges.append(e + offset)
@@ -256,9 +273,17 @@ def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:
 
 @numba.njit(cache=True, nogil=True)
 def _describe(
-    rgb: np.ndarray, terms: np.ndarray, depth: np.ndarray, regions: np.ndarray, count: int, focal: float
+    rgb: np.ndarray,
+    terms: np.ndarray,
+    depth: np.ndarray,
+    regions: np.ndarray,
+    count: int,
+    focal: float,
+    sin_tilt: float,
+    cos_tilt: float,
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Region descriptors ``(count, NUM_FEATURES)`` and boundary pairs ``(P, 3)`` (region, neighbour, relation)."""
+    """Region descriptors ``(count, NUM_FEATURES)`` and boundary pairs ``(P, 3)`` (region, neighbour, relation);
+    ``sin_tilt``, ``cos_tilt`` of the camera horizon (0 and 1: heights along the image's vertical)."""
     h, w = depth.shape
     acc = np.zeros((count, 16))
     n = np.zeros(count)
@@ -271,7 +296,7 @@ def _describe(
             r = regions[y, x]
             d = np.float64(depth[y, x])
             lb = np.float64(terms[y, x, 4])
-            yc = -(y + 0.5 - h / 2) / focal * d
+            yc = (-(y + 0.5 - h / 2) / focal * cos_tilt - sin_tilt) * d
             n[r] += 1
             lo[r, 0], hi[r, 0] = min(lo[r, 0], y), max(hi[r, 0], y)
             lo[r, 1], hi[r, 1] = min(lo[r, 1], x), max(hi[r, 1], x)

@@ -31,6 +31,8 @@ from sb3_mavsn.world.labels import NUM_LABELS
 
 FRAMES_PER_SCENE_CHUNK = 8
 """Frames rendered per scene in one pass before they are reduced to regions."""
+AGENTS_IN_VIEW = 0.25
+"""Share of training and test frames that show other agents (the ``Agent`` label)."""
 
 
 @dataclass(frozen=True)
@@ -74,9 +76,17 @@ class GraphSet:
 
 
 def gather_graphs(
-    count: int, split: str = "train", seed: int = 0, resolution: int = 128, progress: bool = False
+    count: int,
+    split: str = "train",
+    seed: int = 0,
+    resolution: int = 128,
+    progress: bool = False,
+    agents_in_view: float = AGENTS_IN_VIEW,
+    upright: bool = False,
 ) -> GraphSet:
-    """Region graphs of ``count`` frames of ``split`` scenes, half from each family.
+    """Region graphs of ``count`` frames of ``split`` scenes, half from each family
+    (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
+    heights along the world's vertical, see :class:`~sb3_mavsn.perception.network.NetConfig`).
 
     :raises ValueError: if ``count`` is below the number of families, or for a bad split.
     """
@@ -89,8 +99,9 @@ def gather_graphs(
         chunk = FRAMES_PER_SCENE_CHUNK * len(family_spec(family).split(split))
         for c, start in enumerate(range(0, share, chunk)):
             m = min(chunk, share - start)
-            frames = sample_frames(family, split, m, seed=seed * 1_000_003 + k * 10_007 + c, resolution=resolution)
-            graph = region_graph(frames.rgb, frames.depth)
+            frame_seed = seed * 1_000_003 + k * 10_007 + c
+            frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view)
+            graph = region_graph(frames.rgb, frames.depth, frames.horizon if upright else None)
             votes = np.bincount(
                 graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
             ).reshape(graph.num_regions, NUM_LABELS)
@@ -203,9 +214,15 @@ def train_regionnet(
 
 
 def test_confusion(
-    segment: Callable[[np.ndarray, np.ndarray], np.ndarray], family: str, frames: int, seed: int = 1
+    segment: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+    family: str,
+    frames: int,
+    seed: int = 1,
+    agents_in_view: float = AGENTS_IN_VIEW,
 ) -> np.ndarray:
-    """Confusion matrix of ``segment(rgb, depth) -> labels`` on ``frames`` frames of ``family``'s TEST scenes."""
-    test = sample_frames(family, "test", frames, seed=seed)
-    predicted = np.concatenate([segment(test.rgb[i : i + 32], test.depth[i : i + 32]) for i in range(0, frames, 32)])
+    """Confusion matrix of ``segment(rgb, depth, horizons) -> labels`` on ``frames`` frames of
+    ``family``'s TEST scenes, ``agents_in_view`` of them with other agents in view."""
+    test = sample_frames(family, "test", frames, seed=seed, agents_in_view=agents_in_view)
+    chunks = [slice(i, i + 32) for i in range(0, frames, 32)]
+    predicted = np.concatenate([segment(test.rgb[c], test.depth[c], test.horizon[c]) for c in chunks])
     return confusion(test.semantic, predicted, NUM_LABELS)

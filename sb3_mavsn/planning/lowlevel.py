@@ -6,7 +6,9 @@ Rules, in order, for an agent that is not Done:
 1. **Done** once the agent knows every target is found (found events reach every agent).
 2. **Found** when its own perception shows an unfound target covering at least ``min_pixels``
    pixels whose nearest pixel lies closer than :data:`~sb3_mavsn.sim.simulator.FOUND_DISTANCE`
-   horizontally (:func:`visible_near_targets`); the simulator then judges it on ground truth.
+   horizontally (:func:`visible_near_targets`), unless a Found already failed there
+   (:class:`~sb3_mavsn.planning.found_memory.FoundMemory`); the simulator then judges it on
+   ground truth.
 3. Otherwise the BFS step towards the sub-goal on the agent's own map
    (:func:`~sb3_mavsn.planning.bfs.next_action`). At the sub-goal the first step of a macro step
    turns right (a decision always acts); a later one reports the sub-goal reached (``None``).
@@ -23,6 +25,7 @@ from functools import lru_cache
 import numpy as np
 
 from sb3_mavsn.planning.bfs import next_action
+from sb3_mavsn.planning.found_memory import FoundMemory
 from sb3_mavsn.sim.simulator import FOUND_DISTANCE, Action
 from sb3_mavsn.world.camera import direction_table
 from sb3_mavsn.world.labels import category_label
@@ -45,21 +48,41 @@ def visible_near_targets(
     pose: Pose,
     targets: tuple[str, ...],
     min_pixels: int,
+    memory: FoundMemory | None = None,
+    position: tuple[float, float] = (0.0, 0.0),
 ) -> tuple[str, ...]:
     """Targets the agent's *own perception* shows in view closer than the Found distance.
 
-    A target counts when its label covers at least ``min_pixels`` pixels and the nearest of
-    them lies less than :data:`FOUND_DISTANCE` away horizontally (from depth and ray
-    direction). The simulator then judges the Found on ground truth.
+    A target counts when its label covers at least ``min_pixels`` pixels, the nearest of them
+    lies less than :data:`FOUND_DISTANCE` away horizontally (from depth and ray direction) and
+    ``memory`` (the agent's failed Founds; ``position`` is its floor position) allows it. The
+    simulator then judges the Found on ground truth.
     """
     H, W = semantic.shape
     horizontal = _horizontal_scale(W, H, float(pose.yaw), float(pose.horizon)) * depth
     hits = []
     for target in targets:
         mask = semantic == category_label(target)
-        if np.count_nonzero(mask) >= min_pixels and float(horizontal[mask].min()) < FOUND_DISTANCE:
+        if np.count_nonzero(mask) < min_pixels or float(horizontal[mask].min()) >= FOUND_DISTANCE:
+            continue
+        if memory is None or memory.allows(target, mask, depth, position, pose.yaw, pose.horizon, min_pixels):
             hits.append(target)
     return tuple(hits)
+
+
+def remember_failed_found(
+    memory: FoundMemory,
+    claimed: tuple[str, ...],
+    found: tuple[str, ...],
+    semantic: np.ndarray,
+    depth: np.ndarray,
+    pose: Pose,
+    position: tuple[float, float],
+) -> None:
+    """After a Found of the ``claimed`` targets, record in ``memory`` the ones the simulator did not find."""
+    for target in claimed:
+        if target not in found:
+            memory.reject(target, semantic == category_label(target), depth, position, pose.yaw, pose.horizon)
 
 
 def low_level_action(
@@ -74,6 +97,8 @@ def low_level_action(
     min_pixels: int,
     horizon: int | None,
     first: bool,
+    memory: FoundMemory | None = None,
+    position: tuple[float, float] = (0.0, 0.0),
 ) -> int | None:
     """One agent's primitive action under the rules of the module docstring (``None``: sub-goal reached).
 
@@ -83,10 +108,11 @@ def low_level_action(
     :param blocked: grid points where a MoveAhead of this sub-goal failed.
     :param horizon: the camera horizon BFS steps restore before moving (``None``: leave it).
     :param first: whether this is the macro step's first primitive step.
+    :param memory: the agent's failed Founds; ``position`` its floor position.
     """
     if not remaining:
         return int(Action.DONE)
-    if visible_near_targets(semantic, depth, pose, remaining, min_pixels):
+    if visible_near_targets(semantic, depth, pose, remaining, min_pixels, memory, position):
         return int(Action.FOUND)
     action = next_action(pose, goal, occupied, bounds, blocked, horizon=horizon)
     if action is None:

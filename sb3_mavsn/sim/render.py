@@ -54,6 +54,8 @@ class View:
     """``(H, W)`` int16 label ids (:mod:`sb3_mavsn.world.labels`)."""
     instance: np.ndarray
     """``(H, W)`` int32 instance ids (see module docstring)."""
+    horizon: float = 0.0
+    """The camera's horizon in degrees (positive looks down), which the camera's owner knows."""
 
 
 class _RayTables:
@@ -295,7 +297,13 @@ class Renderer:
             for image in images:
                 image.setflags(write=False)
         return [
-            View(rgb=images[3][v] if rgb else None, depth=images[0][v], semantic=images[2][v], instance=images[1][v])
+            View(
+                rgb=images[3][v] if rgb else None,
+                depth=images[0][v],
+                semantic=images[2][v],
+                instance=images[1][v],
+                horizon=float(cameras[v][3]),
+            )
             for v in range(V)
         ]
 

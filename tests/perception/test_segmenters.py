@@ -60,7 +60,7 @@ def test_learned_beats_nearest_colour_by_a_wide_margin(family: str, test_frames:
     frames = test_frames[family]
     # The baseline is fitted on the very frames it is scored on: a generous reference.
     colour = NearestColourSegmenter.fit(frames).predict(frames.rgb)
-    learned = LearnedSegmenter.from_file().segment_arrays(frames.rgb, frames.depth)
+    learned = LearnedSegmenter.from_file().segment_arrays(frames.rgb, frames.depth, frames.horizon)
     baseline = mean_iou(confusion(frames.semantic, colour, NUM_LABELS))
     score = mean_iou(confusion(frames.semantic, learned, NUM_LABELS))
     assert score > baseline + 0.25, (score, baseline)
@@ -116,12 +116,15 @@ def test_eval_cli_turns_a_bad_weights_file_into_exit_code_2(tmp_path, capsys) ->
 
 def test_wrong_shaped_inputs_raise_value_errors_naming_them(view: View) -> None:
     seg = LearnedSegmenter.from_file()
+    one = np.zeros(1)
     with pytest.raises(ValueError, match="rgb"):
-        seg.segment_arrays(view.rgb, view.depth)  # missing batch axis
+        seg.segment_arrays(view.rgb, view.depth, one)  # missing batch axis
     with pytest.raises(ValueError, match="rgb"):
-        seg.segment_arrays(view.rgb[None].astype(np.float32), view.depth[None])
+        seg.segment_arrays(view.rgb[None].astype(np.float32), view.depth[None], one)
     with pytest.raises(ValueError, match="depth"):
-        seg.segment_arrays(view.rgb[None], view.depth[None, :64])
+        seg.segment_arrays(view.rgb[None], view.depth[None, :64], one)
+    with pytest.raises(ValueError, match="horizons"):
+        seg.segment_arrays(view.rgb[None], view.depth[None], np.zeros(2))
     no_colour = View(rgb=None, depth=view.depth, semantic=view.semantic, instance=view.instance)
     with pytest.raises(ValueError, match="rgb"):
         seg.segment(no_colour)
