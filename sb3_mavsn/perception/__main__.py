@@ -1,11 +1,13 @@
 """``python -m sb3_mavsn.perception {train,eval}``: train the learned segmenter, or score it.
 
 - ``train [--frames N --epochs E --out PATH --seed S]`` renders N frames in the TRAINING scenes
-  of both families, reduces them to region graphs, trains the network from scratch with a
-  progress bar, and writes the weights atomically (a plain dict of tensors and metadata that
-  loads with ``torch.load(weights_only=True)``).
+  of both families (a quarter of them with other agents in view), reduces them to region
+  graphs, trains the network from scratch with a progress bar, and writes the weights
+  atomically (a plain dict of tensors and metadata that loads with
+  ``torch.load(weights_only=True)``).
 - ``eval [--weights PATH --frames N]`` prints per-class IoU and mIoU on N frames of each
-  family's TEST scenes, beside the nearest-colour baseline's mIoU on the same frames.
+  family's TEST scenes (a quarter of them with other agents in view), beside the
+  nearest-colour baseline's mIoU on the same frames.
 """
 
 from __future__ import annotations
@@ -24,9 +26,9 @@ from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, save_weights
 from sb3_mavsn.perception.scores import iou_per_class, mean_iou
-from sb3_mavsn.perception.training import gather_graphs, test_confusion, train_regionnet
+from sb3_mavsn.perception.training import AGENTS_IN_VIEW, gather_graphs, test_confusion, train_regionnet
 from sb3_mavsn.scenes.families import FAMILIES
-from sb3_mavsn.world.labels import LABEL_NAMES, NUM_LABELS
+from sb3_mavsn.world.labels import CATALOG_DIGEST, LABEL_NAMES, NUM_LABELS
 
 
 def _positive(text: str) -> int:
@@ -36,22 +38,36 @@ def _positive(text: str) -> int:
     return value
 
 
+AGENTS_HELP = "share of frames that show other agents (the Agent label)"
+
+
+def _probability(text: str) -> float:
+    value = float(text)
+    if not 0.0 <= value <= 1.0:
+        raise argparse.ArgumentTypeError(f"{value} is not a probability in 0..1")
+    return value
+
+
 def _train(args: argparse.Namespace) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
-    data = gather_graphs(args.frames, "train", seed=args.seed, resolution=args.resolution, progress=True)
+    data = gather_graphs(
+        args.frames, "train", args.seed, args.resolution, True, agents_in_view=args.agents_in_view, upright=args.upright
+    )
     render_s = time.perf_counter() - start
-    config = NetConfig(NUM_LABELS, hidden=args.hidden, rounds=args.rounds)
+    config = NetConfig(NUM_LABELS, hidden=args.hidden, rounds=args.rounds, upright=args.upright)
     net, summary = train_regionnet(data, config, args.epochs, args.batch_frames, args.lr, args.seed, progress=True)
     meta: dict[str, object] = {
         **summary,
         "num_labels": NUM_LABELS,
+        "catalog_digest": CATALOG_DIGEST,
         "resolution": args.resolution,
         "families": sorted(FAMILIES),
         "split": "train",
+        "agents_in_view": args.agents_in_view,
         "threads": args.threads,
         "render_seconds": round(render_s, 1),
         "wall_seconds": round(time.perf_counter() - start, 1),
@@ -67,7 +83,7 @@ def _eval(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     ious, summary = {}, []
     for family in sorted(FAMILIES):
-        matrix = test_confusion(segmenter.segment_arrays, family, args.frames, seed=1)
+        matrix = test_confusion(segmenter.segment_arrays, family, args.frames, 1, args.agents_in_view)
         ious[family] = np.where(matrix.sum(axis=1) > 0, iou_per_class(matrix), np.nan)
         baseline = nearest_colour_miou(family, test_frames=args.frames) if args.baseline else float("nan")
         summary.append(f"{family}: mIoU {mean_iou(matrix):.3f} (nearest colour {baseline:.3f}), {args.frames} frames")
@@ -93,12 +109,20 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--rounds", type=int, default=2, help="message-passing rounds between adjacent regions")
     train.add_argument("--seed", type=int, default=0)
     train.add_argument("--resolution", type=_positive, default=128, help="frame side in pixels")
+    train.add_argument(
+        "--flat",
+        dest="upright",
+        action="store_false",
+        help="heights along the image's vertical, not the world's (the network then ignores the camera horizon)",
+    )
     train.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")
     ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
     ev.add_argument("--frames", type=_positive, default=150, help="test frames per family")
     ev.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    ev.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     ev.add_argument("--no-baseline", dest="baseline", action="store_false", help="skip the nearest-colour figure")
     args = parser.parse_args(argv)
     args.argv = argv

@@ -16,7 +16,7 @@ from sb3_mavsn.perception.network import RegionNet, load_weights
 from sb3_mavsn.perception.scores import mean_iou
 from sb3_mavsn.perception.segmenters import Segmenter
 from sb3_mavsn.sim.render import View
-from sb3_mavsn.world.labels import NUM_LABELS
+from sb3_mavsn.world.labels import CATALOG_DIGEST, NUM_LABELS
 
 DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "segmenter.pt"
 """The trained weights shipped with the package."""
@@ -30,10 +30,15 @@ class LearnedSegmenter(Segmenter):
     """
 
     def __init__(self, net: RegionNet, meta: dict[str, object] | None = None) -> None:
-        if net.config.num_labels != NUM_LABELS:
-            raise ValueError(f"segmenter predicts {net.config.num_labels} labels; this package has {NUM_LABELS}")
-        self.net = net.eval()
         self.meta = dict(meta or {})
+        digest = self.meta.get("catalog_digest")
+        if net.config.num_labels != NUM_LABELS or digest not in (None, CATALOG_DIGEST):
+            raise ValueError(
+                f"segmenter weights were trained for catalog {digest or 'unknown'} with {net.config.num_labels} "
+                f"labels; this package's catalog is {CATALOG_DIGEST} with {NUM_LABELS} labels "
+                "(retrain: python -m sb3_mavsn.perception train)"
+            )
+        self.net = net.eval()
 
     @classmethod
     def from_file(cls, path: str | Path | None = None) -> LearnedSegmenter:

@@ -16,7 +16,7 @@ from sb3_mavsn.perception.segmenters import OracleSegmenter, make_segmenter
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer, View
-from sb3_mavsn.world.labels import NUM_LABELS
+from sb3_mavsn.world.labels import AGENT_LABEL, CATALOG_DIGEST, NUM_LABELS
 
 
 @pytest.fixture(scope="module")
@@ -133,3 +133,38 @@ def test_wrong_shaped_inputs_raise_value_errors_naming_them(view: View) -> None:
 def test_unknown_segmenter_name_raises() -> None:
     with pytest.raises(ValueError, match="'maskrcnn'"):
         make_segmenter("maskrcnn")
+
+
+def test_weights_for_another_catalog_version_are_refused_in_one_line(tmp_path) -> None:
+    other = tmp_path / "other_catalog.pt"
+    payload = torch.load(DEFAULT_WEIGHTS, weights_only=True)
+    payload["meta"]["catalog_digest"] = "0123456789abcdef"
+    torch.save(payload, other)
+    with pytest.raises(ValueError, match="0123456789abcdef") as error:
+        LearnedSegmenter.from_file(other)
+    assert CATALOG_DIGEST in str(error.value) and "\n" not in str(error.value)
+
+
+def test_frames_can_show_other_agents_and_stay_reproducible() -> None:
+    with_agents = sample_frames("rooms", "train", 40, seed=4, resolution=32, agents_in_view=1.0)
+    assert (with_agents.semantic == AGENT_LABEL).any(axis=(1, 2)).mean() > 0.5
+    again = sample_frames("rooms", "train", 40, seed=4, resolution=32, agents_in_view=1.0)
+    assert np.array_equal(with_agents.rgb, again.rgb) and np.array_equal(with_agents.horizon, again.horizon)
+    alone = sample_frames("rooms", "train", 40, seed=4, resolution=32)
+    assert not (alone.semantic == AGENT_LABEL).any()
+    assert set(np.unique(alone.horizon)) <= {-30.0, 0.0, 30.0, 60.0}
+    with pytest.raises(ValueError, match="agents_in_view"):
+        sample_frames("rooms", "train", 4, agents_in_view=1.5)
+
+
+def test_upright_heights_equal_flat_ones_at_horizon_zero_and_follow_the_tilt_otherwise(
+    test_frames: dict[str, Frames],
+) -> None:
+    frames = test_frames["rooms"]
+    flat = region_graph(frames.rgb[:2], frames.depth[:2])
+    level = region_graph(frames.rgb[:2], frames.depth[:2], np.zeros(2))
+    assert np.array_equal(flat.features, level.features)
+    tilted = region_graph(frames.rgb[:1], frames.depth[:1], np.array([30.0]))
+    # a camera looking down sees every point lower relative to itself than the image suggests
+    assert (tilted.features[:, 24] <= flat.features[: tilted.num_regions, 24] + 1e-6).all()
+    assert not np.allclose(tilted.features[:, 24], flat.features[: tilted.num_regions, 24])
