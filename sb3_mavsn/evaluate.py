@@ -274,9 +274,7 @@ def comparison_table(methods: Sequence[tuple[str, dict[str, dict[int, dict[str, 
                 raise ValueError(
                     f"{method} ({objects_set}) has N = {sorted(cells)}; expected N = {agents} as the first"
                 )
-    head = "| Testing setting | Method | " + " | ".join(f"N={n} SR | N={n} SPL | N={n} EI" for n in agents) + " |"
-    rule = "|---|---|" + "---:|" * (3 * len(agents))
-    lines = [head, rule]
+    lines = table_header(agents)
 
     def pct(value: float) -> str:
         return "-" if math.isnan(value) else f"{100 * value:.2f}"
@@ -291,6 +289,12 @@ def comparison_table(methods: Sequence[tuple[str, dict[str, dict[int, dict[str, 
                 )
                 lines.append(f"| {objects_set.capitalize()} objects | {method} | {values} |")
     return "\n".join(lines)
+
+
+def table_header(agents: Sequence[int]) -> list[str]:
+    """The two header lines of the paper's layout: SR, SPL, EI per N."""
+    head = "| Testing setting | Method | " + " | ".join(f"N={n} SR | N={n} SPL | N={n} EI" for n in agents) + " |"
+    return [head, "|---|---|" + "---:|" * (3 * len(agents))]
 
 
 def load_summary(path: str) -> tuple[str, dict[str, dict[int, dict[str, float]]]]:

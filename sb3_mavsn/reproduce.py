@@ -1,0 +1,224 @@
+"""``python -m sb3_mavsn.reproduce table1|table2|table3``: the paper's tables, our figures beside the paper's.
+
+Example::
+
+    python -m sb3_mavsn.reproduce table1 --workers 2        # 200 tasks per cell, N = 1 .. 5, both object sets
+    python -m sb3_mavsn.reproduce table3 --episodes 1 --agents 1 2 --objects known --set max_steps=20 --json
+
+Every row of the table (:data:`sb3_mavsn.methods.TABLES`) that is a reference controller or has
+shipped weights for the table's suite is evaluated with :func:`sb3_mavsn.evaluate.evaluate` in
+the method's own env options, on the same test tasks for every method and N. Rows without
+weights are printed as missing, with the reason, not dropped. Below each row the paper's
+figures, ``(paper)``. ``--set KEY=VALUE`` options go on top of every row's options (e.g.
+``max_steps=20`` for a quick run). Written atomically to ``--out`` (default
+``runs/reproduce/<table>``): ``table.csv`` (one line per method, objects set, N and metric, ours
+and the paper's), ``table.json`` (what ``--json`` prints) and ``table.png`` (SR, SPL and EI
+against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import math
+import os
+import sys
+from collections.abc import Sequence
+
+from sb3_mavsn.atomic import atomic_write_bytes
+from sb3_mavsn.cli import parse_options, run_cli
+from sb3_mavsn.evaluate import evaluate, summarise, table_header
+from sb3_mavsn.methods import SUITES, TABLES, Table, method, table
+
+METRICS = ("SR", "SPL", "EI")
+Cells = dict[str, dict[str, dict[str, float | None]]]
+"""One method's figures: objects set -> N (as text) -> metric -> percent (``None``: undefined or missing)."""
+
+
+def reproduce(
+    entry: Table,
+    agents: Sequence[int],
+    objects: Sequence[str],
+    episodes: int,
+    seed: int = 0,
+    workers: int = 1,
+    progress: bool = True,
+    **overrides: object,
+) -> dict[str, Cells]:
+    """Every row's cells in percent (all ``None`` for a row that cannot be evaluated).
+
+    Every row's controller is built first, so that weights that do not fit the suite fail
+    before any episode runs.
+
+    :raises ValueError: for weights that do not fit the suite, or bad options.
+    """
+    specs = {slug: method(slug).spec(entry.suite) for slug in entry.rows}
+    out: dict[str, Cells] = {}
+    for slug, spec in specs.items():
+        if spec is None:
+            out[slug] = {o: {str(n): dict.fromkeys(METRICS) for n in agents} for o in objects}
+            continue
+        options = {**method(slug).options, **overrides}
+        records = evaluate(SUITES[entry.suite], spec, agents, objects, episodes, seed, progress, workers, **options)
+        summary = summarise(records, agents)
+        out[slug] = {o: {str(n): {k: _percent(summary[o][n][k]) for k in METRICS} for n in agents} for o in objects}
+    return out
+
+
+def _percent(value: float) -> float | None:
+    """A fraction as a percent rounded to 0.01, ``None`` when undefined."""
+    return None if math.isnan(value) else round(100 * value, 2)
+
+
+def format_table(entry: Table, cells: dict[str, Cells], agents: Sequence[int]) -> str:
+    """The paper's layout: per objects set, each row's figures and below it the paper's, then the notes."""
+
+    def values(figures: dict[str, dict[str, float | None]] | None, missing: bool) -> str:
+        if missing:
+            return " | ".join(["missing"] * (3 * len(agents)))
+        return " | ".join(
+            "-" if figures[str(n)][k] is None else f"{figures[str(n)][k]:.2f}" for n in agents for k in METRICS
+        )  # type: ignore[index]
+
+    lines = table_header(agents)
+    for objects in next(iter(cells.values())):
+        for slug, by_objects in cells.items():
+            row = method(slug)
+            setting = f"{objects.capitalize()} objects"
+            lines.append(
+                f"| {setting} | {row.name} | {values(by_objects[objects], row.missing(entry.suite) is not None)} |"
+            )
+            paper = {str(n): entry.paper_cell(slug, objects, n) for n in agents}
+            if None not in paper.values():
+                lines.append(f"| {setting} | {row.name} (paper) | {values(paper, False)} |")  # type: ignore[arg-type]
+    notes = [
+        f"- {method(s).name} ({s}): missing, {method(s).missing(entry.suite)}"
+        for s in cells
+        if method(s).missing(entry.suite)
+    ]
+    for slug in cells:
+        row = method(slug)
+        if row.weights_for(entry.suite) is not None and row.weights_setting:
+            trained = ", ".join(f"{k}={v}" for k, v in row.weights_setting.items())
+            run = ", ".join(f"{k}={row.options.get(k)}" for k in row.weights_setting)
+            notes.append(
+                f"- {row.name} ({slug}): the {entry.suite} weights were trained with {trained}; evaluated with {run}"
+            )
+    return "\n".join([*lines, "", *notes])
+
+
+def csv_bytes(entry: Table, cells: dict[str, Cells]) -> bytes:
+    """One line per method, objects set, N and metric: our figure and the paper's (empty: none)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer)
+    writer.writerow(["table", "method", "name", "objects", "N", "metric", "ours", "paper"])
+    for slug, by_objects in cells.items():
+        for objects, by_n in by_objects.items():
+            for n, figures in by_n.items():
+                paper = entry.paper_cell(slug, objects, int(n)) or {}
+                for k in METRICS:
+                    ours, theirs = figures[k], paper.get(k)
+                    writer.writerow(
+                        [
+                            entry.name,
+                            slug,
+                            method(slug).name,
+                            objects,
+                            n,
+                            k,
+                            "" if ours is None else ours,
+                            "" if theirs is None else theirs,
+                        ]
+                    )
+    return buffer.getvalue().encode()
+
+
+def figure_bytes(entry: Table, cells: dict[str, Cells], agents: Sequence[int]) -> bytes | None:
+    """A PNG of SR, SPL and EI against N per evaluated method (the paper's dashed), ``None`` without matplotlib."""
+    try:
+        import matplotlib
+    except ImportError:
+        return None
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    objects_sets = list(next(iter(cells.values())))
+    fig, axes = plt.subplots(len(objects_sets), 3, figsize=(13, 3.6 * len(objects_sets)), squeeze=False)
+    colours = plt.rcParams["axes.prop_cycle"].by_key()["color"]
+    for row, objects in enumerate(objects_sets):
+        for col, k in enumerate(METRICS):
+            ax = axes[row][col]
+            for index, (slug, by_objects) in enumerate(cells.items()):
+                colour = colours[index % len(colours)]
+                ours = [by_objects[objects][str(n)][k] for n in agents]
+                if any(v is not None for v in ours):
+                    ax.plot(
+                        agents,
+                        [math.nan if v is None else v for v in ours],
+                        "o-",
+                        color=colour,
+                        label=method(slug).name,
+                    )
+                paper = [entry.paper_cell(slug, objects, n) for n in agents]
+                if None not in paper:
+                    theirs = [math.nan if p[k] is None else p[k] for p in paper]  # type: ignore[index]
+                    ax.plot(agents, theirs, ".--", color=colour, alpha=0.6, label=f"{method(slug).name} (paper)")
+            ax.set(title=f"{k} (%), {objects} objects", xlabel="N", xticks=list(agents))
+    labels = {label: handle for ax in axes.flat for handle, label in zip(*ax.get_legend_handles_labels(), strict=True)}
+    fig.legend(labels.values(), labels.keys(), fontsize=7, loc="center right")
+    fig.suptitle(entry.caption)
+    fig.tight_layout(rect=(0, 0, 0.82, 1))
+    buffer = io.BytesIO()
+    fig.savefig(buffer, format="png", dpi=100)
+    plt.close(fig)
+    return buffer.getvalue()
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.reproduce", description=__doc__.splitlines()[0])
+    parser.add_argument("table", help=f"one of {sorted(TABLES)}")
+    parser.add_argument("--episodes", type=int, default=200, help="test tasks per (objects, N) cell (default 200)")
+    parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3, 4, 5], help="numbers of agents N")
+    parser.add_argument("--objects", nargs="+", default=["known", "unknown"], choices=["known", "unknown"])
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--workers", type=int, default=1, help="processes the tasks are split over (same results)")
+    parser.add_argument("--out", default=None, help="results folder (default runs/reproduce/<table>)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
+    parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options on top of every row's")
+    args = parser.parse_args(argv)
+    entry = table(args.table)
+    for n in args.agents:
+        if not 1 <= n <= 5:
+            raise ValueError(f"--agents {n} is out of range; expected 1..5")
+    if args.episodes < 1:
+        raise ValueError(f"--episodes {args.episodes} is out of range; expected at least 1")
+    if not 1 <= args.workers <= 64:
+        raise ValueError(f"--workers {args.workers} is out of range; expected 1..64")
+    agents, objects = sorted(set(args.agents)), list(dict.fromkeys(args.objects))
+    overrides = parse_options(args.set)
+    cells = reproduce(entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, **overrides)
+    body = {"table": entry.name, "suite": entry.suite, "episodes": args.episodes, "seed": args.seed, "cells": cells}
+    text = json.dumps(body, allow_nan=False)
+    info = sys.stderr if args.json else sys.stdout
+    if args.json:
+        print(text)
+    else:
+        print(f"{entry.caption}: {SUITES[entry.suite]}, {args.episodes} test tasks per cell, seed {args.seed}, in %")
+        print(format_table(entry, cells, agents))
+    folder = args.out or os.path.join("runs", "reproduce", entry.name)
+    os.makedirs(folder, exist_ok=True)
+    atomic_write_bytes(os.path.join(folder, "table.json"), text.encode())
+    atomic_write_bytes(os.path.join(folder, "table.csv"), csv_bytes(entry, cells))
+    png = figure_bytes(entry, cells, agents)
+    if png is None:
+        print("note: matplotlib is not installed, so no table.png (pip install 'sb3-mavsn[plots]')", file=info)
+    else:
+        atomic_write_bytes(os.path.join(folder, "table.png"), png)
+    print(f"wrote {os.path.join(folder, 'table.csv')}, table.json{'' if png is None else ' and table.png'}", file=info)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(run_cli(main))

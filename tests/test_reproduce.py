@@ -1,0 +1,160 @@
+"""The methods registry (sb3_mavsn.methods) and ``python -m sb3_mavsn.reproduce``: options, errors, tables, files."""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import json
+import shlex
+from pathlib import Path
+
+import pytest
+
+import sb3_mavsn
+from sb3_mavsn import policies
+from sb3_mavsn.cli import run_cli
+from sb3_mavsn.controllers import CONTROLLERS
+from sb3_mavsn.methods import METHODS, PACKAGE, RECIPES, SUITES, TABLES, check_suite, method, table
+from sb3_mavsn.models import PRETRAINED_MODEL
+from sb3_mavsn.reproduce import METRICS, format_table, main
+from sb3_mavsn.training.train import build_parser
+
+TINY = ["--episodes", "1", "--agents", "1", "2", "--objects", "known", "--set", "max_steps=20"]
+
+
+def test_every_method_builds_the_env_its_options_name() -> None:
+    distinct = {tuple(sorted(m.options.items())): m for m in METHODS.values()}
+    for options, entry in distinct.items():
+        env = sb3_mavsn.parallel_env(SUITES["rooms"], 1, split="test", **dict(options))
+        reported = {key: getattr(env.config, key) for key, _ in options}
+        env.close()
+        assert reported == dict(options), entry.slug
+        assert env.config.action_mode == entry.action_mode
+
+
+def test_map_methods_run_in_the_papers_setting() -> None:
+    for entry in METHODS.values():
+        if entry.options.get("observation", "map") == "map":
+            assert entry.options["segmentation"] == "learned" and entry.options["codec"] == "autoencoder", entry.slug
+
+
+def test_every_entry_names_what_exists() -> None:
+    for entry in METHODS.values():
+        assert (entry.controller is None) != (entry.policy is None and entry.gap is None), entry.slug
+        assert entry.controller is None or entry.controller in CONTROLLERS, entry.slug
+        assert entry.policy is None or hasattr(policies, entry.policy), entry.slug
+        assert entry.recipe is None or entry.recipe in RECIPES, entry.slug
+        assert set(entry.weights) <= set(SUITES), entry.slug
+        command = entry.train_command("rooms")
+        if command is not None:  # the recipe is a command line the training command accepts
+            build_parser().parse_args(shlex.split(command)[3:])
+    for entry in TABLES.values():
+        check_suite(entry.suite)
+        for slug in (*entry.rows, *(s for rows in entry.paper.values() for s in rows)):
+            method(slug)
+
+
+def test_the_shipped_policy_is_ours_on_rooms_only_and_says_how_it_was_trained() -> None:
+    ours = method("ours")
+    assert ours.weights_for("rooms") == str(PRETRAINED_MODEL)
+    assert ours.weights_for("apartments") is None and "no shipped apartments weights" in ours.missing("apartments")
+    assert ours.weights_setting == {"segmentation": "oracle", "codec": "raw"}
+    assert [m.slug for m in METHODS.values() if any(m.weights.values())] == ["ours"]
+    for slug in ("rgb-rl", "rgb-sp-rl", "cordial-sync", "ours-no-semmap"):
+        assert method(slug).missing("rooms").startswith("not buildable yet"), slug
+
+
+@pytest.mark.parametrize(
+    ("call", "named"),
+    [
+        (lambda: method("oursx"), "'oursx'; expected one of ['central'"),
+        (lambda: table("table4"), "'table4'; expected one of ['table1', 'table2', 'table3']"),
+        (lambda: method("ours").weights_for("houses"), "'houses'; expected one of ['apartments', 'rooms']"),
+    ],
+)
+def test_lookup_errors_are_one_line_naming_the_valid_ones(call: object, named: str) -> None:
+    with pytest.raises(ValueError, match="unknown") as caught:
+        call()  # type: ignore[operator]
+    assert named in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_rooms_weights_on_apartments_are_a_one_line_error() -> None:
+    wrong = dataclasses.replace(method("ours"), weights={"apartments": str(PRETRAINED_MODEL.relative_to(PACKAGE))})
+    with pytest.raises(ValueError, match=r"ours: its apartments weights .* do not fit MAVSN-Apartments-v0") as caught:
+        wrong.spec("apartments")
+    assert "16, 16" in str(caught.value) and "24, 24" in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_paper_figures_match_the_tex_cells_checked_by_hand() -> None:
+    assert TABLES["table1"].paper_cell("cordial-sync", "known", 3) == {"SR": 36.80, "SPL": 16.61, "EI": 38.81}
+    assert TABLES["table2"].paper_cell("ours", "unknown", 5) == {"SR": 41.33, "SPL": 15.72, "EI": 40.99}
+    assert TABLES["table3"].paper_cell("ours-no-hiedec", "unknown", 4) == {"SR": 42.39, "SPL": 15.66, "EI": 38.80}
+    assert TABLES["table1"].paper_cell("random", "known", 1) == {"SR": 8.02, "SPL": 3.12, "EI": None}
+    assert TABLES["table1"].paper_cell("frontier", "known", 1) is None  # ours, not the paper's
+    for entry in TABLES.values():  # every row parses to 15 figures, EI undefined at N = 1 only
+        for objects, rows in entry.paper.items():
+            for slug in rows:
+                cells = [entry.paper_cell(slug, objects, n) for n in range(1, 6)]
+                assert [c["EI"] is None for c in cells] == [True, False, False, False, False], (entry.name, slug)
+
+
+def test_table1_prints_every_row_missing_ones_included() -> None:
+    entry = TABLES["table1"]
+    cells = {s: {"known": {"1": dict.fromkeys(METRICS)}} for s in entry.rows}
+    text = format_table(entry, cells, [1])
+    for slug in entry.rows:
+        assert f"| Known objects | {method(slug).name} |" in text
+    assert "| Known objects | RGB+IR | missing | missing | missing |" in text
+    assert "| Known objects | Central* (paper) | 45.19 | 18.25 | - |" in text
+    assert "Frontier (paper)" not in text
+    assert "Cordial Sync (cordial-sync): missing, not buildable yet" in text
+
+
+def test_reproduce_prints_the_table_and_writes_csv_json_and_figure(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    for slug in TABLES["table3"].rows:
+        assert f"| Known objects | {method(slug).name} |" in out
+        assert f"| Known objects | {method(slug).name} (paper) |" in out
+    missing = [line for line in out.splitlines() if "| missing | missing |" in line]
+    assert len(missing) == 3  # w/o SemMap., w/o SP., w/o HieDec.: no weights
+    assert "trained with segmentation=oracle, codec=raw; evaluated with segmentation=learned, codec=autoencoder" in out
+    assert {p.name for p in tmp_path.iterdir()} == {"table.csv", "table.json", "table.png"}
+    with open(tmp_path / "table.csv") as fh:
+        rows = list(csv.DictReader(fh))
+    assert len(rows) == 4 * 2 * 3 and {r["method"] for r in rows} == set(TABLES["table3"].rows)
+
+
+def test_reproduce_json_is_one_object_in_the_schema(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--json"]) == 0
+    body = json.loads(capsys.readouterr().out)
+    assert body == json.loads((tmp_path / "table.json").read_text())
+    assert set(body) == {"table", "suite", "episodes", "seed", "cells"}
+    assert (body["table"], body["suite"], body["episodes"], body["seed"]) == ("table3", "rooms", 1, 0)
+    assert list(body["cells"]) == list(TABLES["table3"].rows)
+    for slug, by_objects in body["cells"].items():
+        assert list(by_objects) == ["known"] and list(by_objects["known"]) == ["1", "2"]
+        for n, figures in by_objects["known"].items():
+            assert set(figures) == set(METRICS)
+            if slug != "ours" or n == "1":
+                assert figures["EI"] is None
+    ours = body["cells"]["ours"]["known"]["1"]
+    assert 0 <= ours["SR"] <= 100 and 0 <= ours["SPL"] <= 100
+    assert body["cells"]["ours-no-sp"]["known"]["2"] == {"SR": None, "SPL": None, "EI": None}
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["table9"], "'table9'"),
+        (["table3", "--agents", "6"], "--agents 6"),
+        (["table3", "--episodes", "0"], "--episodes 0"),
+        (["table3", "--set", "max_step=20"], "max_step"),
+    ],
+)
+def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:
+    assert run_cli(main, argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert named in err and "\n" not in err
