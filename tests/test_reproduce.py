@@ -6,6 +6,7 @@ import csv
 import dataclasses
 import json
 import shlex
+import sys
 from pathlib import Path
 
 import pytest
@@ -122,14 +123,20 @@ def test_reproduce_prints_the_table_and_writes_csv_json_and_figure(
     assert len(missing) == 3  # w/o SemMap., w/o SP., w/o HieDec.: no weights
     assert "trained with segmentation=oracle, codec=raw; evaluated with segmentation=learned, codec=autoencoder" in out
     assert {p.name for p in tmp_path.iterdir()} == {"table.csv", "table.json", "table.png"}
+    assert (tmp_path / "table.png").read_bytes().startswith(b"\x89PNG")
     with open(tmp_path / "table.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 4 * 2 * 3 and {r["method"] for r in rows} == set(TABLES["table3"].rows)
 
 
-def test_reproduce_json_is_one_object_in_the_schema(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_reproduce_json_is_one_object_in_the_schema(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(sys.modules, "matplotlib", None)  # without matplotlib: no figure, a note on stderr
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--json"]) == 0
-    body = json.loads(capsys.readouterr().out)
+    captured = capsys.readouterr()
+    assert "matplotlib is not installed" in captured.err and not (tmp_path / "table.png").exists()
+    body = json.loads(captured.out)
     assert body == json.loads((tmp_path / "table.json").read_text())
     assert set(body) == {"table", "suite", "episodes", "seed", "cells"}
     assert (body["table"], body["suite"], body["episodes"], body["seed"]) == ("table3", "rooms", 1, 0)
