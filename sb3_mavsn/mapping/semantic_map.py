@@ -19,14 +19,30 @@ and the voxels are summed over height into a map of ``K + 2`` channels
   and other agents included) fell into the column, i.e. the cells the camera has seen; the floor under the rays
   between the camera and what they hit is *not* marked (it was not seen).
 
-**Cell values.** A class or occupied cell holds the number of distinct 5 cm voxels of that
-channel in its column in one frame (the paper's sum over height), saturated at ``cap``
-(:data:`MAP_CAP` = 4 by default, so 20 cm of observed surface saturates; a small object such
-as an Apple still reaches 2-3 and stays salient next to furniture). Frames are merged into
-the map by element-wise **max**, and so are the maps received from other agents: max is
-commutative, associative and idempotent, so receiving the same map twice changes nothing,
-which a saturating sum would not give. Maps are uint8 ``(K + 2, L, W)`` with values
+**Cell values.** A class or occupied cell holds a number of distinct 5 cm voxels of that
+channel in its column (the paper's sum over height), saturated at ``cap`` (:data:`MAP_CAP` = 4
+by default, so 20 cm of observed surface saturates; a small object such as an Apple still
+reaches 2-3 and stays salient next to furniture). Maps are uint8 ``(K + 2, L, W)`` with values
 ``0 .. cap``, channel-first, so SB3 does not take them for images (see docs/architecture.md).
+How frames combine into a class cell is the map's **evidence** mode:
+
+- ``"max"`` (:data:`EVIDENCE_MODES`, the default): a class cell holds its column's voxels of
+  that class in one frame, and frames are merged by element-wise max. Exact labels (the
+  oracle) need nothing more, but one wrongly labelled frame marks a class on a cell for good.
+- ``"votes"``: evidence accumulates over views. Each voxel counts, per label, the frames in
+  which a point of that label fell into it (a frame votes at most once per voxel and label;
+  every label votes except Ceiling, so Floor, Wall and Agent compete with the classes), and its
+  label is the argmax of its counts, ties going to the lower label id. A class cell holds the
+  number of voxels in its column won by that class, so a single wrong frame does not flip what
+  several frames agree on, and the map depends on the set of frames, not on their order. A
+  class cell can go down when a voxel changes hands. Counts live in a sparse open-addressing
+  table (only observed voxels cost memory); a votes map takes frames only, not merges.
+
+The occupied and explored channels are the same in both modes: an occupied cell is the
+maximum over frames of the column's voxels in the obstacle band in one frame. Maps received
+from other agents are merged by element-wise **max** into a max map: max is commutative,
+associative and idempotent, so receiving the same map twice changes nothing, which a
+saturating sum would not give.
 
 **Frame** (:class:`MapFrame`): cell ``(i, j)`` covers ``x0 + i * CELL_SIZE .. x0 + (i + 1) *
 CELL_SIZE`` and likewise ``z`` from ``z0``, where ``(x0, z0)`` is the scene's outer corner. By
@@ -78,6 +94,17 @@ OCCUPIED = NUM_CATEGORIES
 """Channel index of the occupied layer."""
 EXPLORED = NUM_CATEGORIES + 1
 """Channel index of the explored layer."""
+EVIDENCE_MODES = ("max", "votes")
+"""How frames combine into the class channels (see the module docstring)."""
+_PAGE = 16
+"""Votes evidence: winner records per page (16 x 4 bytes, one cache line). The floor voxel
+(height 0) of every column has its record in a dense layer, as most pixels vote there; the
+heights above open a page of a column the first time one of them is voted for."""
+_PAGES_PER_COLUMN = -(-(NUM_HEIGHT_VOXELS - 1) // _PAGE)
+_MAX_VOTES = (1 << 24) - 1
+"""Vote counts saturate here (one frame per primitive step never gets there): a winner record
+packs ``count << 8 | label`` into 32 bits."""
+_VALUE_BITS = np.uint64(0xFFFFFFFF)
 
 
 @dataclass(frozen=True)
@@ -240,6 +267,125 @@ def _bit_count(x: np.uint64, cap: int) -> int:
     return count
 
 
+@njit(cache=True, inline="always")
+def _vote_slot(table: np.ndarray, shift: np.uint64, key: int) -> int:
+    """Slot of ``key`` in the loser-count table (Fibonacci hashing, linear probing), or the empty
+    slot where it goes. An entry is ``(key + 1) << 32 | count``; 0 is empty."""
+    tag = np.uint64(key + 1) << np.uint64(32)
+    mask = np.int64(table.shape[0] - 1)
+    slot = np.int64((np.uint64(key) * np.uint64(0x9E3779B97F4A7C15)) >> shift)
+    while table[slot] != np.uint64(0) and (table[slot] & ~_VALUE_BITS) != tag:
+        slot = (slot + np.int64(1)) & mask
+    return slot
+
+
+@njit(cache=True)
+def _rehash(old: np.ndarray, new: np.ndarray, shift: np.uint64) -> None:
+    """Move every entry of the loser-count table ``old`` into the (larger, empty) table ``new``."""
+    for entry in old:
+        if entry != np.uint64(0):
+            new[_vote_slot(new, shift, np.int64(entry >> np.uint64(32)) - 1)] = entry
+
+
+@njit(cache=True, inline="always")
+def _class_won(data: np.ndarray, present: np.ndarray, col: int, label: int, cap: int) -> None:
+    """A voxel of column ``col`` now has the winner ``label``: one more voxel for its class cell."""
+    if label >= NUM_STRUCTURE_LABELS:
+        c, ci, cj = label - NUM_STRUCTURE_LABELS, col // data.shape[2], col % data.shape[2]
+        if data[c, ci, cj] < cap:
+            data[c, ci, cj] += 1
+        present[c] = True
+
+
+@njit(cache=True, inline="always")
+def _record_index(page_of: np.ndarray, columns: int, col: int, h: int) -> int:
+    """Index of voxel ``(col, h)``'s winner record in ``records``, or -1 while its page is not open."""
+    if h == 0:
+        return col
+    page = page_of[col * _PAGES_PER_COLUMN + (h - 1) // _PAGE]
+    return -1 if page < 0 else columns + page * _PAGE + (h - 1) % _PAGE
+
+
+@njit(cache=True)
+def _class_lost(page_of: np.ndarray, records: np.ndarray, data: np.ndarray, col: int, label: int, cap: int) -> None:
+    """A voxel of column ``col`` lost the winner ``label``: one voxel less for its class cell.
+
+    Below ``cap`` a cell is the exact count; a saturated one is counted again from the column's
+    winner records (the voxel's record already holds its new winner).
+    """
+    if label < NUM_STRUCTURE_LABELS:
+        return
+    c, ci, cj = label - NUM_STRUCTURE_LABELS, col // data.shape[2], col % data.shape[2]
+    if data[c, ci, cj] < cap:
+        data[c, ci, cj] -= 1
+        return
+    count = 0
+    for h in range(NUM_HEIGHT_VOXELS):
+        index = _record_index(page_of, data.shape[1] * data.shape[2], col, h)
+        if index >= 0 and records[index] != 0 and (records[index] & 0xFF) == label:
+            count += 1
+    data[c, ci, cj] = min(count, cap)
+
+
+@njit(cache=True, inline="always")
+def _cast_votes(
+    page_of: np.ndarray,
+    records: np.ndarray,
+    n_pages: int,
+    table: np.ndarray,
+    shift: np.uint64,
+    data: np.ndarray,
+    present: np.ndarray,
+    col: int,
+    label: int,
+    heights: np.uint64,
+    cap: int,
+) -> tuple[int, int]:
+    """One frame's votes of ``label`` for the voxels ``heights`` (bits) of column ``col``.
+
+    A voxel's winner record (label and count) sits in ``records`` (:func:`_record_index`); the counts of the
+    other labels sit in ``table`` keyed by ``voxel * NUM_LABELS + label`` (a winner's entry there
+    is stale until it loses). Counts only grow, one at a time, so the new winner is the old one
+    or the label just voted: the record is the argmax of the counts with ties to the lower
+    label, whatever the order of the votes. Returns the pages in use and the table entries added.
+    """
+    added = 0
+    h = 0
+    while heights != np.uint64(0):
+        if heights & np.uint64(1):
+            index = _record_index(page_of, data.shape[1] * data.shape[2], col, h)
+            if index < 0:  # open the page
+                page_of[col * _PAGES_PER_COLUMN + (h - 1) // _PAGE] = n_pages
+                n_pages += 1
+                index = _record_index(page_of, data.shape[1] * data.shape[2], col, h)
+            record = np.int64(records[index])
+            winner, won = record & 0xFF, record >> 8
+            if record == 0:
+                records[index] = 1 << 8 | label
+                _class_won(data, present, col, label, cap)
+            elif winner == label:
+                records[index] = min(won + 1, _MAX_VOTES) << 8 | label
+            else:
+                key = (col * NUM_HEIGHT_VOXELS + h) * NUM_LABELS
+                slot = _vote_slot(table, shift, key + label)
+                if table[slot] == np.uint64(0):
+                    table[slot] = np.uint64(key + label + 1) << np.uint64(32)
+                    added += 1
+                count = min(np.int64(table[slot] & _VALUE_BITS) + 1, _MAX_VOTES)
+                table[slot] = (table[slot] & ~_VALUE_BITS) | np.uint64(count)
+                if count > won or (count == won and label < winner):
+                    records[index] = count << 8 | label
+                    slot = _vote_slot(table, shift, key + winner)
+                    if table[slot] == np.uint64(0):
+                        added += 1
+                    table[slot] = (np.uint64(key + winner + 1) << np.uint64(32)) | np.uint64(won)
+                    _class_lost(page_of, records, data, col, winner, cap)
+                    _class_won(data, present, col, label, cap)
+        heights >>= np.uint64(1)
+        h += 1
+    return n_pages, added
+
+
 @njit(cache=True)
 def _update_kernel(
     semantic: np.ndarray,
@@ -260,19 +406,32 @@ def _update_kernel(
     occupied_touched: np.ndarray,
     data: np.ndarray,
     present: np.ndarray,
-) -> None:
-    """Project one frame and max-merge its per-column voxel counts into ``data`` ``(K + 2, L, W)``.
+    votes: bool,
+    structure_bits: np.ndarray,
+    structure_touched: np.ndarray,
+    page_of: np.ndarray,
+    records: np.ndarray,
+    n_pages: int,
+    table: np.ndarray,
+    shift: np.uint64,
+) -> tuple[int, int]:
+    """Project one frame into ``data`` ``(K + 2, L, W)``.
 
     A (column, class) pair's voxels of this frame collect as bits of one uint64 in a hash table
     keyed by ``column * (K + 1) + class``; the occupied channel, which most pixels feed, has a
-    dense uint64 per column instead (``occupied_bits``, zero between frames). A count is the
-    number of set bits. Every channel the frame writes is flagged in ``present``.
+    dense uint64 per column instead (``occupied_bits``, zero between frames), and so have the
+    structure labels that vote (``structure_bits``, rows Floor, Wall, Agent). Max evidence
+    max-merges a pair's count of set bits into its class cell; votes evidence casts a vote per
+    set bit (:func:`_cast_votes`). Every channel the frame writes is flagged in ``present``.
+    Returns the votes' pages in use and the table entries added.
     """
     H, W = semantic.shape
     K = data.shape[0] - 2
     Wm = data.shape[2]
+    columns = data.shape[1] * Wm
     n_touched = 0
     n_occupied = 0
+    n_structure = 0
     for i in range(H):
         for j in range(W):
             label = semantic[i, j]
@@ -287,6 +446,12 @@ def _update_kernel(
             col = ci * Wm + cj
             if label >= NUM_STRUCTURE_LABELS:
                 n_touched = _insert(keys, bits, touched, n_touched, col * (K + 1) + label - NUM_STRUCTURE_LABELS, h)
+            elif votes:
+                index = (label - (label > CEILING_LABEL)) * columns + col  # rows Floor, Wall, Agent
+                if structure_bits[index] == np.uint64(0):
+                    structure_touched[n_structure] = index
+                    n_structure += 1
+                structure_bits[index] |= np.uint64(1) << np.uint64(h)
             if label != AGENT_LABEL and band_lo <= py <= band_hi:
                 if occupied_bits[col] == np.uint64(0):
                     occupied_touched[n_occupied] = col
@@ -300,17 +465,34 @@ def _update_kernel(
             data[K, ci, cj] = count
         present[K] = True
         occupied_bits[col] = np.uint64(0)
+    added = 0
+    for n in range(n_structure):
+        index = structure_touched[n]
+        row, col = index // columns, index % columns
+        n_pages, more = _cast_votes(
+            page_of, records, n_pages, table, shift, data, present, col, row + (row >= CEILING_LABEL),
+            structure_bits[index], cap,
+        )  # fmt: skip
+        added += more
+        structure_bits[index] = np.uint64(0)
     for n in range(n_touched):
         slot = touched[n]
         key = keys[slot]
-        count = _bit_count(bits[slot], cap)
+        keys[slot] = -1
         ch = key % (K + 1)
         col = key // (K + 1)
+        if votes:
+            n_pages, more = _cast_votes(
+                page_of, records, n_pages, table, shift, data, present, col, ch + NUM_STRUCTURE_LABELS, bits[slot], cap
+            )
+            added += more
+            continue
+        count = _bit_count(bits[slot], cap)
         ci, cj = col // Wm, col % Wm
         if data[ch, ci, cj] < count:
             data[ch, ci, cj] = count
         present[ch] = True
-        keys[slot] = -1
+    return n_pages, added
 
 
 @njit(cache=True)
@@ -355,24 +537,44 @@ class SemanticMap:
 
     :param frame: the map's :class:`MapFrame` (``MapFrame.of(scene)``).
     :param cap: saturation of the voxel counts, 1 .. 254 (1 makes a binary map).
+    :param evidence: how frames combine into the class channels, one of :data:`EVIDENCE_MODES`:
+        ``"max"`` (per-frame counts, max-merged) or ``"votes"`` (per-voxel label votes).
+    :raises ValueError: for a bad frame, cap or evidence mode, or a votes map too large for
+        the table's 32-bit keys.
     """
 
-    def __init__(self, frame: MapFrame, cap: int = MAP_CAP) -> None:
+    def __init__(self, frame: MapFrame, cap: int = MAP_CAP, evidence: str = "max") -> None:
         if not isinstance(frame, MapFrame):
             raise ValueError(f"frame is {type(frame).__name__}; expected a MapFrame")
         if not is_integer(cap) or not 1 <= cap <= 254:
             raise ValueError(f"cap is {cap!r}; expected an integer in 1..254")
+        if evidence not in EVIDENCE_MODES:
+            raise ValueError(f"evidence is {evidence!r}; expected one of {EVIDENCE_MODES}")
+        columns = frame.shape[0] * frame.shape[1]
+        if evidence == "votes" and columns * NUM_HEIGHT_VOXELS * NUM_LABELS >= 1 << 32:
+            raise ValueError(f"a votes map of {frame.shape} cells has too many voxels for 32-bit keys")
         self.frame = frame
         self.cap = int(cap)
+        self.evidence = evidence
         self._data = np.zeros((NUM_CHANNELS, *frame.shape), dtype=np.uint8)
         self._present = np.zeros(NUM_CHANNELS, dtype=np.bool_)
-        """Channels holding a non-zero cell: values only grow (max-merge), so a flag never clears."""
+        """Channels that may hold a non-zero cell; a flag never clears (under votes a class can
+        lose its last voxel, so the flags are then a superset)."""
         self._bounds = np.array(frame.bounds, dtype=np.float64)
         self._keys = np.empty(0, dtype=np.int64)
         self._bits = np.empty(0, dtype=np.uint64)
         self._touched = np.empty(0, dtype=np.int64)
         self._occupied_bits = np.empty(0, dtype=np.uint64)
         self._occupied_touched = np.empty(0, dtype=np.int64)
+        # Votes evidence only (see _cast_votes): the structure labels' per-frame voxel bits, each
+        # column's pages of winner records and the table of the other labels' counts.
+        self._structure_bits = np.empty(0, dtype=np.uint64)
+        self._structure_touched = np.empty(0, dtype=np.int64)
+        self._page_of = np.empty(0, dtype=np.int32)
+        self._records = np.empty(0, dtype=np.uint32)
+        self._n_pages = 0
+        self._votes = np.empty(0, dtype=np.uint64)
+        self._entries = 0
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -412,17 +614,49 @@ class SemanticMap:
         return (self._data[index] > 0).any(axis=0)
 
     def _scratch(self, pixels: int) -> None:
-        """Size the per-frame hash table for one class key per pixel at load <= 1/2, and the
-        occupied channel's per-column bits (on the first frame: maps that only merge need none)."""
+        """Size the per-frame tables for one key per pixel (the hash table at load <= 1/2) and the
+        occupied channel's per-column bits, on the first frame (maps that only merge need none);
+        for votes also the structure labels' bits, the pages and the loser-count table, with room
+        for every pixel to open a page and add two entries (the table at load <= 1/2)."""
+        votes = self.evidence == "votes"
+        columns = self.frame.shape[0] * self.frame.shape[1]
         if self._touched.shape[0] < pixels:
             size = _next_power_of_two(2 * pixels)
             self._keys = np.full(size, -1, dtype=np.int64)
             self._bits = np.zeros(size, dtype=np.uint64)
             self._touched = np.empty(pixels, dtype=np.int64)
+            self._structure_touched = np.empty(pixels if votes else 0, dtype=np.int64)
         if not self._occupied_bits.size:
-            columns = self.frame.shape[0] * self.frame.shape[1]
             self._occupied_bits = np.zeros(columns, dtype=np.uint64)
             self._occupied_touched = np.empty(columns, dtype=np.int64)
+            if votes:
+                self._structure_bits = np.zeros((NUM_STRUCTURE_LABELS - 1) * columns, dtype=np.uint64)
+                self._page_of = np.full(columns * _PAGES_PER_COLUMN, -1, dtype=np.int32)
+        if not votes:
+            return
+        pages = (self._records.shape[0] - columns) // _PAGE
+        need = min(self._n_pages + pixels, columns * _PAGES_PER_COLUMN)
+        if pages < need:
+            records = np.zeros(columns + _PAGE * min(max(need, 2 * pages), columns * _PAGES_PER_COLUMN), np.uint32)
+            records[: self._records.shape[0]] = self._records
+            self._records = records
+        need = 2 * (self._entries + 2 * pixels)
+        if self._votes.shape[0] < need:
+            table = np.zeros(_next_power_of_two(need), dtype=np.uint64)
+            _rehash(self._votes, table, self._shift(table))
+            self._votes = table
+
+    @staticmethod
+    def _shift(table: np.ndarray) -> np.uint64:
+        """Fibonacci hashing's shift for a table of ``2 ** b`` slots: ``64 - b``."""
+        return np.uint64(65 - table.shape[0].bit_length())
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes the map's arrays hold (the map, the per-frame tables and the votes' state)."""
+        arrays = (self._data, self._keys, self._bits, self._touched, self._occupied_bits, self._occupied_touched)
+        votes = (self._structure_bits, self._structure_touched, self._page_of, self._records, self._votes)
+        return sum(a.nbytes for a in arrays + votes)
 
     def update(
         self,
@@ -434,7 +668,7 @@ class SemanticMap:
         horizon: float,
         camera_height: float,
     ) -> None:
-        """Project one egocentric frame into the map (max-merge, see the module docstring).
+        """Project one egocentric frame into the map (max-merge or votes, see the module docstring).
 
         :param semantic: ``(H, W)`` integer label ids (:mod:`sb3_mavsn.world.labels`).
         :param depth: ``(H, W)`` z-buffer depth in metres, as the renderer's.
@@ -451,23 +685,48 @@ class SemanticMap:
         pose = camera_pose(x, z, yaw, horizon, camera_height, W, H)
         self._scratch(H * W)
         cx, cy, cz = pose.position
-        _update_kernel(
+        self._n_pages, added = _update_kernel(
             semantic, depth, pose.rotation, cx, cy, cz, pose.focal, self._bounds,
             OCCUPIED_MIN_HEIGHT, cy + OCCUPIED_HEADROOM, self.cap,
             self._keys, self._bits, self._touched, self._occupied_bits, self._occupied_touched,
-            self._data, self._present,
+            self._data, self._present, self.evidence == "votes",
+            self._structure_bits, self._structure_touched, self._page_of, self._records, self._n_pages,
+            self._votes, self._shift(self._votes),
         )  # fmt: skip
+        self._entries += added
+
+    def _check_merge(self, other: SemanticMap | None) -> None:
+        """Refuse a merge into a votes map, or from a map of another frame."""
+        if self.evidence != "max":
+            raise ValueError(
+                f"this map's evidence is {self.evidence!r}; expected 'max' to merge into it "
+                "(a votes map takes frames only; merge it into a max map instead)"
+            )
+        if other is not None and other.frame != self.frame:
+            raise ValueError(f"other map has frame {other.frame}; expected {self.frame}")
+
+    def assign(self, other: SemanticMap) -> None:
+        """Make this max map hold ``other``'s cells (copying only the channels either map holds).
+
+        :param other: a :class:`SemanticMap` of the same frame and cap (max or votes).
+        :raises ValueError: for a votes map, another frame or another cap.
+        """
+        self._check_merge(other)
+        if other.cap != self.cap:
+            raise ValueError(f"other map has cap {other.cap}; expected {self.cap}")
+        channels = np.flatnonzero(self._present | other._present)
+        self._data[channels] = other._data[channels]
+        self._present[:] = other._present
 
     def merge(self, other: SemanticMap | np.ndarray) -> None:
-        """Merge another agent's map into this one by element-wise max.
+        """Merge another agent's map into this max map by element-wise max.
 
-        :param other: a :class:`SemanticMap` of the same frame, or a uint8 ``(K + 2, L, W)``
-            array with values ``0 .. cap`` (e.g. a decoded message).
-        :raises ValueError: for another frame, shape or dtype, or values above ``cap``.
+        :param other: a :class:`SemanticMap` of the same frame (max or votes), or a uint8
+            ``(K + 2, L, W)`` array with values ``0 .. cap`` (e.g. a decoded message).
+        :raises ValueError: for a votes map, another frame, shape or dtype, or values above ``cap``.
         """
+        self._check_merge(other if isinstance(other, SemanticMap) else None)
         if isinstance(other, SemanticMap):
-            if other.frame != self.frame:
-                raise ValueError(f"other map has frame {other.frame}; expected {self.frame}")
             array, channels = other._data, other.present
             peak = int(array.max(initial=0)) if other.cap > self.cap else 0  # else no value can exceed cap
         else:
