@@ -3,9 +3,10 @@ events, every byte counted by a :class:`~sb3_mavsn.comm.bandwidth.BandwidthMeter
 
 Per decision each agent encodes its *own* map (what it saw itself) and sends it to the agents
 inside its communication area (:func:`~sb3_mavsn.comm.area.receivers`); each receiver decodes it
-and merges it into its *fused* map. With no codec the message is the raw uint8 map; with the
-shipped autoencoder a :class:`~sb3_mavsn.comm.autoencoder.MapLink` per sender codes only what
-changed since its last message, so message sizes vary. A sender nobody hears sends nothing (its
+and merges it into its *received* map (a max map, whatever the own maps' evidence). With no
+codec the message is the raw uint8 map; with the shipped autoencoder a
+:class:`~sb3_mavsn.comm.autoencoder.MapLink` per sender codes only what changed since its last
+message, so message sizes vary. A sender nobody hears sends nothing (its
 link state stays as it was). Found events (:data:`~sb3_mavsn.comm.bandwidth.FOUND_EVENT_BYTES`
 each) go to every other agent in every sharing mode, so every agent knows when the task is done.
 """
@@ -43,9 +44,9 @@ class CommProtocol:
             self._links = [MapLink(codec) for _ in range(num_agents)]
 
     def map_round(
-        self, positions: np.ndarray, yaws: np.ndarray, own: Sequence[SemanticMap], fused: Sequence[SemanticMap]
+        self, positions: np.ndarray, yaws: np.ndarray, own: Sequence[SemanticMap], received: Sequence[SemanticMap]
     ) -> None:
-        """Every agent sends ``own[a]`` to the agents in its area, who merge it into ``fused``.
+        """Every agent sends ``own[a]`` to the agents in its area, who merge it into ``received``.
 
         :param positions: ``(N, 2)`` agent positions (metres).
         :param yaws: ``(N,)`` agent yaws (degrees).
@@ -65,7 +66,7 @@ class CommProtocol:
                 decoded, size = self._links[sender].receive(message, data.shape), message.nbytes
             self.meter.map_round(sender, heard_by, size=size)
             for r in heard_by:
-                fused[r].merge(decoded)
+                received[r].merge(decoded)
 
     def found_events(self, finder: int, count: int) -> None:
         """``finder`` tells every other agent of ``count`` categories it found."""

@@ -29,6 +29,7 @@ OBSERVATIONS = ("map", "rgb")
 SHARING = ("comm", "central", "none")
 SEGMENTATIONS = ("oracle", "learned")
 CODECS = ("autoencoder", "raw")
+MAP_EVIDENCE = ("auto", "max", "votes")
 MAP_EXTENT = {"rooms": 8.0, "apartments": 12.0}
 """Side of the square every map of a family covers (metres): the largest scene fits."""
 SUBGOAL_CELL = 0.5
@@ -55,6 +56,11 @@ class EnvConfig:
         or the shipped ``"autoencoder"`` (the paper's channel: int8 codes, 88x smaller than the
         raw map, test IoU 0.95, see its model card). Raw is the default because the
         autoencoder halves the env's throughput on a CPU; bytes are counted either way.
+    :param map_evidence: how an agent's own map combines frames
+        (:data:`~sb3_mavsn.mapping.semantic_map.EVIDENCE_MODES`): ``"max"`` (one frame's labels,
+        max-merged), ``"votes"`` (per-voxel label votes over frames, so one wrong frame does not
+        flip a voxel) or ``"auto"`` (default): votes with ``segmentation="learned"``, max with
+        the oracle, whose labels are exact (see :attr:`evidence`).
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
     :param macro_steps: d, the most primitive steps per sub-goal.
@@ -81,6 +87,7 @@ class EnvConfig:
     prior: bool = True
     segmentation: str = "oracle"
     codec: str = "raw"
+    map_evidence: str = "auto"
     resolution: int = 128
     max_steps: int = 500
     macro_steps: int = 10
@@ -106,6 +113,7 @@ class EnvConfig:
             ("sharing", SHARING),
             ("segmentation", SEGMENTATIONS),
             ("codec", CODECS),
+            ("map_evidence", MAP_EVIDENCE),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} is {getattr(self, name)!r}; expected one of {allowed}")
@@ -138,6 +146,13 @@ class EnvConfig:
             object.__setattr__(self, "task_range", (start, stop))
         if not isinstance(self.prior, bool):
             raise ValueError(f"prior is {self.prior!r}; expected True or False")
+
+    @property
+    def evidence(self) -> str:
+        """The own maps' evidence mode, ``"max"`` or ``"votes"`` (``map_evidence`` with ``"auto"`` resolved)."""
+        if self.map_evidence != "auto":
+            return self.map_evidence
+        return "votes" if self.segmentation == "learned" else "max"
 
     @property
     def grid(self) -> int:

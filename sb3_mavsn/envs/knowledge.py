@@ -1,8 +1,12 @@
 """What one agent knows: its own map, the maps it received, the targets it knows are found.
 
 The agent plans on its *own* map only (what it saw itself), so a decoded message that is
-slightly wrong can never trap it; the policy sees the *fused* map (own merged with every
-message received; under central sharing the merged map of all agents instead).
+slightly wrong can never trap it; the policy sees the *fused* map: the element-wise max of
+its current own map and every message received (under central sharing the merged map of all
+agents instead). Messages collect in the *received* max map. An own map with votes evidence
+can lose a class cell when a voxel changes hands, so the fused map is rebuilt from the
+received map and the current own map each decision; an own max map only grows, so there the
+fused map *is* the received map and the own map is merged into it in place (no copy).
 """
 
 from __future__ import annotations
@@ -21,7 +25,10 @@ class AgentKnowledge:
     """Per-agent state of a MAVSN episode."""
 
     own: SemanticMap
+    received: SemanticMap
+    """Max map of every message received this episode."""
     fused: SemanticMap
+    """What the policy sees (:meth:`fuse`); the ``received`` object itself when ``own`` is a max map."""
     keys: KeyObjectMapper
     found: set[str] = field(default_factory=set)
     blocked: set[tuple[int, int]] = field(default_factory=set)
@@ -35,5 +42,17 @@ class AgentKnowledge:
     path: list[Pose] = field(default_factory=list)
 
     @classmethod
-    def new(cls, frame: MapFrame, targets: tuple[str, ...], related: tuple[str, ...]) -> AgentKnowledge:
-        return cls(own=SemanticMap(frame), fused=SemanticMap(frame), keys=KeyObjectMapper(targets, related))
+    def new(
+        cls, frame: MapFrame, targets: tuple[str, ...], related: tuple[str, ...], evidence: str = "max"
+    ) -> AgentKnowledge:
+        """Fresh knowledge with an own map of ``evidence`` (:data:`~sb3_mavsn.mapping.semantic_map.EVIDENCE_MODES`)."""
+        received = SemanticMap(frame)
+        fused = received if evidence == "max" else SemanticMap(frame)
+        own = SemanticMap(frame, evidence=evidence)
+        return cls(own=own, received=received, fused=fused, keys=KeyObjectMapper(targets, related))
+
+    def fuse(self) -> None:
+        """Make ``fused`` the max of the received messages and the current own map."""
+        if self.fused is not self.received:
+            self.fused.assign(self.received)
+        self.fused.merge(self.own)

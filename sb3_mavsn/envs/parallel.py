@@ -172,7 +172,7 @@ class MAVSNParallelEnv(ParallelEnv):
         self._fields = DistanceFields(scene, sim.free, task.targets, related)
         cells = round(MAP_EXTENT[cfg.family] / CELL_SIZE)
         frame = MapFrame.of(scene, shape=(cells, cells))
-        self._know = [AgentKnowledge.new(frame, task.targets, related) for _ in range(cfg.num_agents)]
+        self._know = [AgentKnowledge.new(frame, task.targets, related, cfg.evidence) for _ in range(cfg.num_agents)]
         self._comm = CommProtocol(cfg.num_agents, frame.shape, self._codec)
         for a, know in enumerate(self._know):
             pose = sim.poses[a]
@@ -205,7 +205,7 @@ class MAVSNParallelEnv(ParallelEnv):
             know.own.update(know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
 
     def _share(self) -> None:
-        """One round of map sharing under ``sharing="comm"``; every fused map then holds its own map."""
+        """One round of map sharing under ``sharing="comm"``, then every fused map (:meth:`AgentKnowledge.fuse`)."""
         if self.config.sharing != "comm":
             return
         sim, comm = self._sim, self._comm
@@ -213,9 +213,9 @@ class MAVSNParallelEnv(ParallelEnv):
         if self._shares_maps:
             positions = np.array([sim.position(a) for a in range(sim.num_agents)])
             yaws = np.array([p.yaw for p in sim.poses], dtype=np.float64)
-            comm.map_round(positions, yaws, [k.own for k in self._know], [k.fused for k in self._know])
+            comm.map_round(positions, yaws, [k.own for k in self._know], [k.received for k in self._know])
         for know in self._know:
-            know.fused.merge(know.own)
+            know.fuse()
 
     # -------------------------------------------------------------- low level
     def _low_level_action(self, a: int, first: bool) -> int | None:

@@ -33,7 +33,7 @@ from hypothesis import strategies as st
 
 import sb3_mavsn
 from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, raw_map_bytes
-from sb3_mavsn.envs.config import ACTION_MODES, CODECS, MAP_EXTENT, OBSERVATIONS, SEGMENTATIONS, SHARING
+from sb3_mavsn.envs.config import ACTION_MODES, CODECS, MAP_EVIDENCE, MAP_EXTENT, OBSERVATIONS, SEGMENTATIONS, SHARING
 from sb3_mavsn.envs.registration import suite_specs
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE
 from sb3_mavsn.scenes import load_scene
@@ -48,6 +48,7 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "prior": (True, False),
     "segmentation": SEGMENTATIONS,
     "codec": CODECS,
+    "map_evidence": MAP_EVIDENCE,
     "resolution": (16, 24, 32),
     "max_steps": tuple(range(1, 41)),
     "macro_steps": (1, 3, 10),
