@@ -53,6 +53,7 @@ class AgentKnowledge:
 
     def fuse(self) -> None:
         """Make ``fused`` the max of the received messages and the current own map."""
-        if self.fused is not self.received:
-            self.fused.assign(self.received)
-        self.fused.merge(self.own)
+        if self.fused is self.received:
+            self.fused.merge(self.own)
+        else:
+            self.fused.assign_max(self.received, self.own)

@@ -705,18 +705,21 @@ class SemanticMap:
         if other is not None and other.frame != self.frame:
             raise ValueError(f"other map has frame {other.frame}; expected {self.frame}")
 
-    def assign(self, other: SemanticMap) -> None:
-        """Make this max map hold ``other``'s cells (copying only the channels either map holds).
+    def assign_max(self, first: SemanticMap, second: SemanticMap) -> None:
+        """Make this max map the element-wise max of two maps, in one pass over the channels any
+        of the three holds (e.g. the fused map of the received messages and a votes own map).
 
-        :param other: a :class:`SemanticMap` of the same frame and cap (max or votes).
-        :raises ValueError: for a votes map, another frame or another cap.
+        :param first: a :class:`SemanticMap` of the same frame and cap (max or votes).
+        :param second: another one.
+        :raises ValueError: for a votes map here, another frame or another cap.
         """
-        self._check_merge(other)
-        if other.cap != self.cap:
-            raise ValueError(f"other map has cap {other.cap}; expected {self.cap}")
-        channels = np.flatnonzero(self._present | other._present)
-        self._data[channels] = other._data[channels]
-        self._present[:] = other._present
+        for other in (first, second):
+            self._check_merge(other)
+            if other.cap != self.cap:
+                raise ValueError(f"other map has cap {other.cap}; expected {self.cap}")
+        for c in np.flatnonzero(self._present | first._present | second._present):
+            np.maximum(first._data[c], second._data[c], out=self._data[c])
+        self._present[:] = first._present | second._present
 
     def merge(self, other: SemanticMap | np.ndarray) -> None:
         """Merge another agent's map into this max map by element-wise max.

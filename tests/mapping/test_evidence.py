@@ -103,18 +103,19 @@ def test_ties_go_to_the_lower_label(views: list[Frame]) -> None:
         assert not semantic_map.marked([high - NUM_STRUCTURE_LABELS]).any()
 
 
-def test_a_votes_map_takes_frames_only_and_a_max_map_can_copy_it(views: list[Frame]) -> None:
-    votes = mapped(views, "votes")
+def test_a_votes_map_takes_frames_only_and_a_max_map_can_hold_the_max_of_two(views: list[Frame]) -> None:
+    votes, wrong = mapped(views, "votes"), mapped([relabel(views[0], WRONG)], "max")
     with pytest.raises(ValueError, match="evidence is 'votes'"):
-        votes.merge(mapped(views, "max"))
-    copy = SemanticMap(votes.frame)
-    copy.merge(mapped([relabel(views[0], WRONG)], "max"))
-    copy.assign(votes)
-    np.testing.assert_array_equal(copy.data, votes.data)
+        votes.merge(wrong)
+    fused = SemanticMap(votes.frame)
+    fused.merge(mapped([relabel(views[1], category_label("Chair"))], "max"))  # stale: fused anew below
+    fused.assign_max(wrong, votes)
+    np.testing.assert_array_equal(fused.data, np.maximum(wrong.data, votes.data))
+    assert not fused.marked([CATEGORY_IDS["Chair"]]).any()
     with pytest.raises(ValueError, match="evidence is 'votes'"):
-        votes.assign(copy)
+        votes.assign_max(fused, wrong)
     with pytest.raises(ValueError, match="cap"):
-        SemanticMap(votes.frame, cap=1).assign(votes)
+        SemanticMap(votes.frame, cap=1).assign_max(wrong, votes)
 
 
 def test_bad_evidence_and_frames_too_large_for_votes() -> None:
