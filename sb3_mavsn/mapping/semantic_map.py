@@ -35,8 +35,10 @@ How frames combine into a class cell is the map's **evidence** mode:
   label is the argmax of its counts, ties going to the lower label id. A class cell holds the
   number of voxels in its column won by that class, so a single wrong frame does not flip what
   several frames agree on, and the map depends on the set of frames, not on their order. A
-  class cell can go down when a voxel changes hands. Counts live in a sparse open-addressing
-  table (only observed voxels cost memory); a votes map takes frames only, not merges.
+  class cell can go down when a voxel changes hands. Only observed voxels cost memory: each
+  voxel's winner (label and count) sits in a dense floor layer or in per-column pages opened on
+  first use, the other labels' counts in a sparse open-addressing table (:func:`_cast_votes`).
+  A votes map takes frames only, not merges.
 
 The occupied and explored channels are the same in both modes: an occupied cell is the
 maximum over frames of the column's voxels in the obstacle band in one frame. Maps received
@@ -588,7 +590,8 @@ class SemanticMap:
 
     @property
     def present(self) -> np.ndarray:
-        """Indices of the channels that hold a non-zero cell (a fresh array)."""
+        """Indices of the channels that hold a non-zero cell (a fresh array); under votes evidence
+        also a class that lost its last voxel (a superset: readers test the cells anyway)."""
         return np.flatnonzero(self._present)
 
     def pooled(self, block: int) -> np.ndarray:

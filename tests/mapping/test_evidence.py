@@ -79,9 +79,11 @@ def test_a_single_wrong_frame_does_not_flip_what_several_frames_agree_on(views: 
 
 def test_occupied_and_explored_do_not_depend_on_the_evidence(views: list[Frame]) -> None:
     frames = [*views, relabel(views[1], WRONG)]
-    votes, maximum = mapped(frames, "votes").data, mapped(frames, "max").data
+    votes_map, max_map = mapped(frames, "votes"), mapped(frames, "max")
+    votes, maximum = votes_map.data, max_map.data
     np.testing.assert_array_equal(votes[OCCUPIED:], maximum[OCCUPIED:])
     assert votes[EXPLORED].any()
+    assert votes_map.nbytes > max_map.nbytes > votes.nbytes  # the votes' state, the per-frame tables
 
 
 def test_one_frame_gives_the_max_map_where_each_voxel_gets_one_label(views: list[Frame]) -> None:
