@@ -76,6 +76,7 @@ from sb3_mavsn.envs.observations import ObservationBuilder
 from sb3_mavsn.envs.rewards import DistanceFields, subgoal_reward
 from sb3_mavsn.envs.spaces import OCCUPIED_CHANNEL, action_space
 from sb3_mavsn.envs.teacher import teacher_subgoal
+from sb3_mavsn.envs.trace import EpisodeTrace
 from sb3_mavsn.mapping.prior import load_graph, related_categories
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MapFrame
 from sb3_mavsn.perception.segmenters import make_segmenter
@@ -129,6 +130,14 @@ class MAVSNParallelEnv(ParallelEnv):
         self._comm: CommProtocol | None = None
         self.task: Task | None = None
         self.task_index: int | None = None
+        self._tracing = False
+        self.trace: EpisodeTrace | None = None
+        """The episode's :class:`~sb3_mavsn.envs.trace.EpisodeTrace` after :meth:`enable_trace`, else ``None``."""
+
+    def enable_trace(self) -> None:
+        """Record every later episode in :attr:`trace` (for failure diagnosis; observations, rewards
+        and infos stay the same, and an env that never calls this records nothing)."""
+        self._tracing = True
 
     @property
     def tasks(self) -> tuple[Task, ...]:
@@ -180,6 +189,7 @@ class MAVSNParallelEnv(ParallelEnv):
             know.path = [pose]
         self._step_count = 0
         self._decisions = 0
+        self.trace = EpisodeTrace.start(sim, cfg.objects, self.task_index, task.scene) if self._tracing else None
         self._perceive()
         self._share()
         self.agents = list(self.possible_agents)
@@ -245,7 +255,11 @@ class MAVSNParallelEnv(ParallelEnv):
         sim, comm = self._sim, self._comm
         assert sim is not None and comm is not None
         before = [sim.poses[a] for a in range(sim.num_agents)]
+        if self.trace is not None:
+            self.trace.observe(sim, self._know, actions, self._step_count)
         result = sim.step(actions)
+        if self.trace is not None:
+            self.trace.record(result)
         self._step_count += 1
         extra = [0.0] * sim.num_agents
         any_found = False
@@ -332,6 +346,8 @@ class MAVSNParallelEnv(ParallelEnv):
         trunc_d = {n: truncated for n in names}
         if terminated or truncated:
             self.agents = []
+            if self.trace is not None:
+                self.trace.finish(sim, self._know, truncated, self._step_count)
         return observations, reward_d, term_d, trunc_d, infos
 
     # ------------------------------------------------------------ observations
