@@ -12,6 +12,8 @@ is the optimal team schedule (:mod:`sb3_mavsn.sim.optimal`), ``D_i`` the primiti
 the last agent's Done. The table goes to stdout; ``results.csv`` (one row per episode) and
 ``results.json`` (summary and rows) are written atomically to ``--out``. ``--compare A B ...``
 prints one table of earlier results (their folders or ``results.json`` files), method by method.
+``--diagnose`` also traces every episode, prints a table of why episodes failed and writes
+``diagnosis.json`` next to ``results.json`` (:mod:`sb3_mavsn.diagnosis`; the results are the same).
 """
 
 from __future__ import annotations
@@ -37,6 +39,7 @@ from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.checks import is_int
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.controllers import CONTROLLERS, Controller, PolicyController, make_controller
+from sb3_mavsn.diagnosis import EpisodeDiagnosis, cause_table, diagnose, summarise_diagnoses, write_diagnosis
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
 from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
 from sb3_mavsn.processes import one_torch_thread
@@ -155,6 +158,7 @@ def evaluate(
     seed: int = 0,
     progress: bool = True,
     workers: int = 1,
+    diagnoses: list[EpisodeDiagnosis] | None = None,
     **options: object,
 ) -> list[EpisodeRecord]:
     """Run every (objects, N) cell on the same tasks; N = 1 always runs (EI needs it).
@@ -162,6 +166,8 @@ def evaluate(
     :param workers: processes the tasks of a cell are split over. Every episode's seed depends on
         its task only, so the records equal those of ``workers=1``; the factory must then pickle
         (a :class:`ControllerSpec`).
+    :param diagnoses: when given, every episode is traced and its diagnosis appended, in the
+        order of the records (the records stay the same).
     :raises ValueError: for ``workers < 1``.
     """
     if not is_int(workers) or workers < 1:
@@ -178,14 +184,21 @@ def evaluate(
                 env = _cell_env(env_id, n, objects_set, options)
                 indices = task_indices(env.num_tasks, episodes)
                 if pool is None:
-                    records += run_tasks(env, controller_factory(env.config), indices, seed, progress)
+                    records += run_tasks(env, controller_factory(env.config), indices, seed, progress, diagnoses)
                 else:  # a worker that dies raises BrokenProcessPool here instead of hanging
                     chunks = [[int(i) for i in c] for c in np.array_split(indices, workers) if len(c)]
+                    traced = diagnoses is not None
                     jobs = [
-                        pool.submit(_run_chunk, env_id, n, objects_set, options, controller_factory, chunk, seed)
+                        pool.submit(
+                            _run_chunk, env_id, n, objects_set, options, controller_factory, chunk, seed, traced
+                        )
                         for chunk in chunks
                     ]
-                    records += [r for job in jobs for r in job.result()]
+                    for job in jobs:
+                        chunk_records, chunk_diagnoses = job.result()
+                        records += chunk_records
+                        if diagnoses is not None:
+                            diagnoses += chunk_diagnoses
                 env.close()
     finally:
         if pool is not None:
@@ -206,25 +219,39 @@ def _run_chunk(
     factory: Callable[[object], Controller],
     indices: list[int],
     seed: int,
-) -> list[EpisodeRecord]:
-    """One worker's share of a cell (see :func:`evaluate`)."""
+    traced: bool,
+) -> tuple[list[EpisodeRecord], list[EpisodeDiagnosis]]:
+    """One worker's share of a cell (see :func:`evaluate`), with the diagnoses when ``traced``."""
     env = _cell_env(env_id, n, objects_set, options)
+    diagnoses: list[EpisodeDiagnosis] = []
     try:
-        return run_tasks(env, factory(env.config), indices, seed)
+        return run_tasks(env, factory(env.config), indices, seed, diagnoses=diagnoses if traced else None), diagnoses
     finally:
         env.close()
 
 
 def run_tasks(
-    env: object, controller: Controller, indices: Sequence[int], seed: int, progress: bool = False
+    env: object,
+    controller: Controller,
+    indices: Sequence[int],
+    seed: int,
+    progress: bool = False,
+    diagnoses: list[EpisodeDiagnosis] | None = None,
 ) -> list[EpisodeRecord]:
-    """One episode per task index (seed ``seed + index``) of a ``MAVSNParallelEnv``, with its optimal steps."""
+    """One episode per task index (seed ``seed + index``) of a ``MAVSNParallelEnv``, with its optimal steps.
+
+    :param diagnoses: when given, the env traces every episode and each one's diagnosis is appended.
+    """
     config = env.config  # type: ignore[attr-defined]
+    if diagnoses is not None:
+        env.enable_trace()  # type: ignore[attr-defined]
     n = config.num_agents
     records = []
     for index in tqdm(indices, desc=f"{config.objects} N={n}", disable=not progress, leave=False):
         task = env.tasks[index]  # type: ignore[attr-defined]
         success, steps = run_episode(env, controller, index, seed + index)
+        if diagnoses is not None:
+            diagnoses.append(diagnose(env.trace))  # type: ignore[attr-defined]
         scene = load_scene(config.family, task.scene)
         best = optimal_steps(scene, task.targets, task.starts[:n], config.resolution, config.resolution)
         records.append(EpisodeRecord(config.objects, n, index, task.scene, len(task.targets), success, steps, best))
@@ -361,6 +388,9 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options, e.g. sharing=central")
+    parser.add_argument(
+        "--diagnose", action="store_true", help="also classify why episodes fail: a table and diagnosis.json"
+    )
     args = parser.parse_args(argv)
     if args.compare:
         print(comparison_table([load_summary(path) for path in args.compare]))
@@ -388,8 +418,17 @@ def main(argv: list[str] | None = None) -> int:
     else:
         spec = ControllerSpec(controller=args.controller)
         method = args.controller or "frontier"
+    diagnoses: list[EpisodeDiagnosis] | None = [] if args.diagnose else None
     records = evaluate(
-        args.env, spec, args.agents, args.objects, args.episodes, args.seed, workers=args.workers, **options
+        args.env,
+        spec,
+        args.agents,
+        args.objects,
+        args.episodes,
+        args.seed,
+        workers=args.workers,
+        diagnoses=diagnoses,
+        **options,
     )
     summary = summarise(records, sorted(set(args.agents)))
     print(markdown_table(summary, method))
@@ -399,6 +438,10 @@ def main(argv: list[str] | None = None) -> int:
         meta["deterministic"] = args.deterministic
     write_results(folder, records, summary, meta)
     print(f"\nwrote {os.path.join(folder, 'results.csv')} and results.json")
+    if diagnoses is not None:
+        print("\nWhy episodes fail\n\n" + cause_table(summarise_diagnoses(diagnoses)))
+        write_diagnosis(folder, diagnoses, meta)
+        print(f"\nwrote {os.path.join(folder, 'diagnosis.json')}")
     return 0
 
 

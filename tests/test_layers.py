@@ -35,7 +35,7 @@ LAYERS: tuple[frozenset[str], ...] = tuple(
         {"envs", "metrics", "testing"},
         {"vec_env", "vec_workers", "policies", "safe_load", "models", FACADE},  # the SB3 plugin layer
         {"controllers"},
-        {"training", "train", "evaluate"},
+        {"training", "train", "evaluate", "diagnosis"},
         {"bench", "benchmarks"},
     )
 )
