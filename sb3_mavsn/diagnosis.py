@@ -92,7 +92,12 @@ def target_cause(steps: Sequence[AgentStep], target: str) -> str:
 
 
 def diagnose(trace: EpisodeTrace) -> EpisodeDiagnosis:
-    """The :class:`EpisodeDiagnosis` of a finished trace."""
+    """The :class:`EpisodeDiagnosis` of a finished trace.
+
+    :raises ValueError: for a trace of an episode that has not ended.
+    """
+    if not trace.finished:
+        raise ValueError(f"the trace of task {trace.task_index} is not finished; diagnose it after the episode ends")
     wrong = [s for s in trace.steps if is_false_found(s)]
     kinds = [false_found_kind(s) for s in wrong]
     return EpisodeDiagnosis(

@@ -52,6 +52,7 @@ def trace(*steps: AgentStep, targets: tuple[str, ...] = ("Fridge", "Mug"), found
         truncated=True,
         episode_steps=len({s.step for s in steps}),
         found_by=dict.fromkeys(found, 0),
+        finished=True,
     )
 
 
@@ -86,6 +87,11 @@ def test_a_found_on_a_true_target_is_too_far_too_few_pixels_or_taken_the_same_st
     assert false_found_kind(step(0, FOUND, claims=(wrong, far))) == "too far"  # the claim that is true counts
     with pytest.raises(ValueError, match="no wrong Found"):
         false_found_kind(step(3, FOUND, found=("Mug",)))
+
+
+def test_an_unfinished_trace_is_an_error_naming_its_task() -> None:
+    with pytest.raises(ValueError, match="task 7 is not finished"):
+        diagnose(EpisodeTrace("known", 2, 7, 20, ("Mug",), 10))
 
 
 def test_the_episode_counts_wrong_founds_by_kind_and_the_steps_they_take() -> None:

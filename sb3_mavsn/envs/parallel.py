@@ -48,7 +48,8 @@ Structure
     (:mod:`sb3_mavsn.planning.lowlevel`), rewards (:mod:`sb3_mavsn.envs.rewards`), observations
     (:class:`~sb3_mavsn.envs.observations.ObservationBuilder`) and the teacher
     (:mod:`sb3_mavsn.envs.teacher`); spaces and codings are named in :mod:`sb3_mavsn.envs.spaces`
-    (docs/architecture.md).
+    (docs/architecture.md). :meth:`MAVSNParallelEnv.enable_trace` records episodes for failure
+    diagnosis (:mod:`sb3_mavsn.envs.trace`, docs/perception.md).
 
 Arguments
     See :class:`~sb3_mavsn.envs.config.EnvConfig`; ``render_mode="rgb_array"`` draws the top

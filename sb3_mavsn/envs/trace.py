@@ -75,6 +75,8 @@ class EpisodeTrace:
     found_by: dict[str, int] = field(default_factory=dict)
     map_corrupted: int = 0
     """Cells of the agents' own maps (summed) marked with a target's class where no instance of it lies."""
+    finished: bool = False
+    """Whether :meth:`finish` recorded the outcome (the episode has ended)."""
     _instances: dict[str, tuple[int, ...]] = field(default_factory=dict, repr=False)
     _footprints: dict[int, tuple[float, float, float, float]] = field(default_factory=dict, repr=False)
     _pending: list[AgentStep] = field(default_factory=list, repr=False)
@@ -148,6 +150,7 @@ class EpisodeTrace:
 
     def finish(self, sim: Simulator, know: Sequence[AgentKnowledge], truncated: bool, episode_steps: int) -> None:
         """The episode's outcome and the corruption of the agents' own maps against the ground truth."""
+        self.finished = True
         self.success = sim.success
         self.truncated = truncated
         self.episode_steps = episode_steps

@@ -44,7 +44,7 @@ def test_the_trace_records_every_active_agent_step_and_oracle_labels_agree_with_
     env = make("primitive", True)
     infos = pickle.loads(play(env, 3)[-1])[-1]
     trace = env.trace
-    assert trace is not None and trace.episode_steps == infos["agent_0"]["episode_steps"]
+    assert trace is not None and trace.finished and trace.episode_steps == infos["agent_0"]["episode_steps"]
     assert len(trace.steps) == sum(info["steps"] for info in infos.values())  # every step of an agent not Done
     for step in trace.steps:
         assert set(step.labelled) == set(step.in_view)  # oracle labels are the ground truth
