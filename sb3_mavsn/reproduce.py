@@ -61,7 +61,9 @@ def reproduce(
             out[slug] = {o: {str(n): dict.fromkeys(METRICS) for n in agents} for o in objects}
             continue
         options = {**method(slug).options, **overrides}
-        records = evaluate(SUITES[entry.suite], spec, agents, objects, episodes, seed, progress, workers, **options)
+        records = evaluate(
+            SUITES[entry.suite], spec, agents, objects, episodes, seed, progress=progress, workers=workers, **options
+        )
         summary = summarise(records, agents)
         out[slug] = {o: {str(n): {k: _percent(summary[o][n][k]) for k in METRICS} for n in agents} for o in objects}
     return out
