@@ -1,7 +1,8 @@
 """The options of a MAVSN environment, validated once, shared by every env class.
 
 Every method of the paper is one setting of these options, so baselines and ablations need
-no new environment:
+no new environment; the methods registry (:mod:`sb3_mavsn.methods`) names each method's
+options, policy and shipped weights, for example:
 
 ==========================  ==================================================================
 method                      options
@@ -10,8 +11,10 @@ Ours                        ``action_mode="subgoal", observation="map", sharing=
 Central / Central w/o SP.   ``sharing="central"`` (``prior=False``)
 Ours w/o SP.                ``prior=False``
 Ours w/o HieDec.            ``action_mode="primitive"``
-RGB+RL (Random)             ``observation="rgb", sharing="none", action_mode="primitive"``
+Random                      ``observation="rgb", sharing="none", action_mode="primitive"``
 ==========================  ==================================================================
+
+The paper's setting adds ``segmentation="learned", codec="autoencoder"`` to every map method.
 """
 
 from __future__ import annotations
