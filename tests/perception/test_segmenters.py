@@ -46,6 +46,7 @@ def test_shipped_weights_load_as_plain_tensors_and_segment_a_frame(view: View) -
     payload = torch.load(DEFAULT_WEIGHTS, weights_only=True)
     assert payload["format"] == WEIGHTS_FORMAT
     assert payload["meta"]["num_labels"] == NUM_LABELS and payload["meta"]["resolution"] == 128
+    assert payload["meta"]["catalog_digest"] == CATALOG_DIGEST and payload["config"]["upright"]
     assert DEFAULT_WEIGHTS.stat().st_size <= 10_000_000
     seg = make_segmenter("learned")
     assert isinstance(seg, LearnedSegmenter) and seg.needs_rgb
