@@ -1,11 +1,10 @@
 """The observation builder: what each agent's policy sees after a decision.
 
 ``map``: the fused semantic map (own map merged with every message received; under central
-sharing the merged map of all agents instead) and the key-object map (its target layer without
-the cells where the agent's Found failed), max-pooled to the sub-goal cells, the pose vector,
-the last primitive action one-hot and the targets still unfound as far as the agent knows
-(layout in :mod:`sb3_mavsn.envs.spaces`). ``rgb``: the egocentric colour image instead of the
-maps and the pose.
+sharing the merged map of all agents instead) and the key-object map, max-pooled to the
+sub-goal cells, the pose vector, the last primitive action one-hot and the targets still unfound
+as far as the agent knows (layout in :mod:`sb3_mavsn.envs.spaces`). ``rgb``: the egocentric
+colour image instead of the maps and the pose.
 """
 
 from __future__ import annotations
@@ -17,7 +16,6 @@ import numpy as np
 from sb3_mavsn.envs.config import SUBGOAL_CELL, EnvConfig
 from sb3_mavsn.envs.knowledge import AgentKnowledge
 from sb3_mavsn.envs.spaces import NUM_ACTIONS, observation_space
-from sb3_mavsn.mapping.keyobjects import TARGET_LAYER
 from sb3_mavsn.mapping.pooling import max_pool
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE, SemanticMap
 from sb3_mavsn.sim.simulator import Simulator
@@ -59,9 +57,6 @@ class ObservationBuilder:
             x, z = sim.position(a)
             cam_h = sim.scene.camera_height
             keys = know.keys.compute(fused, know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
-            rejected = know.memory.rejected_anywhere()
-            if rejected is not None:  # what a failed Found showed is not a target (planning.found_memory)
-                keys[TARGET_LAYER][rejected] = 0
             pooled = np.concatenate([fused.pooled(_POOL_BLOCK), max_pool(keys, _POOL_BLOCK)], axis=0)
             pose_vec = self._poses.encode(x, z, pose.yaw, pose.horizon)
             out[name] = {"map": pooled, "pose": pose_vec, **common}

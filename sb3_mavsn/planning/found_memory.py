@@ -16,9 +16,7 @@ failed Found and how many pixels showed the target then. A later Found is allowe
   at the first try is found after all).
 
 Each retry on the same object at least doubles its pixel count, so a mislabelled object costs
-a handful of steps rather than the rest of the episode. The observation's target layer leaves
-rejected cells out too (:meth:`FoundMemory.rejected_anywhere`), so that a policy is not drawn
-back to what the agent has learned is not a target.
+a handful of steps rather than the rest of the episode.
 """
 
 from __future__ import annotations
@@ -49,12 +47,6 @@ class FoundMemory:
         """``(L, W)`` int32: the pixel count of the largest failed Found per cell (0: none), a fresh array."""
         cells = self._rejected.get(target)
         return np.zeros(self.frame.shape, dtype=np.int32) if cells is None else cells.copy()
-
-    def rejected_anywhere(self) -> np.ndarray | None:
-        """Boolean ``(L, W)``: cells where a Found on any target failed (``None`` while none did)."""
-        if not self._rejected:
-            return None
-        return np.logical_or.reduce([cells > 0 for cells in self._rejected.values()])
 
     def allows(self, target: str, mask: np.ndarray, depth: np.ndarray, position: tuple[float, float],
                yaw: float, horizon: float, min_pixels: int) -> bool:  # fmt: skip

@@ -6,7 +6,6 @@ import numpy as np
 import pytest
 
 import sb3_mavsn
-from sb3_mavsn.envs.spaces import TARGET_CHANNEL
 from sb3_mavsn.mapping.semantic_map import MapFrame
 from sb3_mavsn.perception.segmenters import Segmenter
 from sb3_mavsn.planning.found_memory import RETRY_GROWTH, FoundMemory, pixel_cells
@@ -90,22 +89,3 @@ def test_an_agent_facing_a_mislabelled_wall_does_not_claim_it_at_every_step(monk
         env.step({name: 0 for name in env.agents})
     false_founds = founds.count(False)
     assert 0 < false_founds <= 30, false_founds  # without the memory: nearly every step near a wall
-
-
-def test_the_target_layer_leaves_out_where_a_found_failed() -> None:
-    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=1, split="test")
-    observations, _ = env.reset(seed=0, options={"task_index": 0})
-    know = env._know[0]  # the agent's knowledge, reached into for this test
-    target = env.task.targets[0]
-    for _ in range(20):  # follow the teacher until a target is on the map
-        if (observations["agent_0"]["map"][TARGET_CHANNEL] > 0).any():
-            break
-        observations, *_ = env.step({"agent_0": env.teacher_subgoal("agent_0")})
-    before = observations["agent_0"]["map"][TARGET_CHANNEL]
-    assert before.any(), "the teacher leads to a target within 20 decisions"
-    rejected = np.zeros(know.own.frame.shape, dtype=bool)
-    rejected[:, :] = True  # pretend every cell showed a failed Found
-    know.memory._rejected[target] = rejected.astype(np.int32)
-    after = env._observations()["agent_0"]["map"][TARGET_CHANNEL]
-    assert not after.any() and know.memory.rejected_anywhere().all()
-    assert FoundMemory(know.own.frame).rejected_anywhere() is None
