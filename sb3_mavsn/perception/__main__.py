@@ -7,7 +7,7 @@
   ``torch.load(weights_only=True)``).
 - ``eval [--weights PATH --frames N]`` prints per-class IoU and mIoU on N frames of each
   family's TEST scenes (a quarter of them with other agents in view), beside the
-  nearest-colour baseline's mIoU on the same frames.
+  nearest-colour baseline's mIoU on test frames of the same scenes without other agents.
 """
 
 from __future__ import annotations

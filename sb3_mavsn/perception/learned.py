@@ -57,14 +57,14 @@ class LearnedSegmenter(Segmenter):
         """
         if view.rgb is None:
             raise ValueError("view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
-        return self.segment_arrays(view.rgb[None], view.depth[None], np.array([view.horizon]))[0]
+        return self.segment_arrays(view.rgb[None], view.depth[None], _horizons([view]))[0]
 
     def segment_views(self, views: Sequence[View]) -> np.ndarray:
         """Labels ``(N, H, W)`` int16 of same-sized views, in one network pass."""
         if any(v.rgb is None for v in views):
             raise ValueError("a view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
         rgb, depth = np.stack([v.rgb for v in views]), np.stack([v.depth for v in views])
-        return self.segment_arrays(rgb, depth, np.array([v.horizon for v in views]))
+        return self.segment_arrays(rgb, depth, _horizons(views))
 
     def segment_arrays(self, rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray) -> np.ndarray:
         """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8, ``depth`` ``(N, H, W)`` metres
@@ -83,6 +83,16 @@ class LearnedSegmenter(Segmenter):
         if horizons.shape != rgb.shape[:1] or not np.all(np.isfinite(horizons)):
             raise ValueError(f"horizons has shape {horizons.shape}; expected ({rgb.shape[0]},) finite degrees")
         return self.net.predict(rgb, depth, horizons)
+
+
+def _horizons(views: Sequence[View]) -> np.ndarray:
+    """The camera horizons of ``views``.
+
+    :raises ValueError: if a view carries none (the shipped network reads heights along the world's vertical).
+    """
+    if any(v.horizon is None for v in views):
+        raise ValueError("a view has no camera horizon (View.horizon is None); the learned segmenter needs it")
+    return np.array([v.horizon for v in views], dtype=np.float64)
 
 
 @lru_cache(maxsize=1)
@@ -119,7 +129,8 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
 
 
 def learned_miou(family: str, frames: int = 150, seed: int = 1, weights: str | Path | None = None) -> float:
-    """mIoU of the learned segmenter on ``frames`` frames of ``family``'s TEST scenes.
+    """mIoU of the learned segmenter on ``frames`` frames of ``family``'s TEST scenes, a quarter of
+    them with other agents in view (:data:`~sb3_mavsn.perception.training.AGENTS_IN_VIEW`).
 
     :raises ValueError: for an unknown family or bad weights.
     """

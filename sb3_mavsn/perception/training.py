@@ -51,6 +51,8 @@ class GraphSet:
     weights: np.ndarray
     region_start: np.ndarray
     edge_start: np.ndarray
+    upright: bool = False
+    """Whether the height descriptors are along the world's vertical (:class:`NetConfig` ``upright``)."""
 
     @property
     def num_frames(self) -> int:
@@ -130,6 +132,7 @@ def gather_graphs(
         weights=np.concatenate([p[4] for p in parts]),
         region_start=np.concatenate([[0], np.cumsum(region_counts)]),
         edge_start=np.concatenate([[0], np.cumsum(edge_counts)]),
+        upright=upright,
     )
 
 
@@ -166,8 +169,15 @@ def train_regionnet(
     AdamW with a one-cycle learning-rate schedule over batches of ``batch_frames`` whole
     frames (message passing needs a frame's regions together).
 
-    :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``.
+    :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, or when ``config`` and
+        ``data`` disagree on ``upright`` (the network would predict from other features than it
+        was trained on).
     """
+    if config.upright != data.upright:
+        raise ValueError(
+            f"config.upright is {config.upright} but the graphs were gathered with upright={data.upright}; "
+            "expected the same"
+        )
     for name, value in (("epochs", epochs), ("batch_frames", batch_frames)):
         if value <= 0:
             raise ValueError(f"{name} is {value!r}; expected a positive integer")

@@ -49,7 +49,7 @@ def visible_near_targets(
     targets: tuple[str, ...],
     min_pixels: int,
     memory: FoundMemory | None = None,
-    position: tuple[float, float] = (0.0, 0.0),
+    position: tuple[float, float] | None = None,
 ) -> tuple[str, ...]:
     """Targets the agent's *own perception* shows in view closer than the Found distance.
 
@@ -57,7 +57,11 @@ def visible_near_targets(
     lies less than :data:`FOUND_DISTANCE` away horizontally (from depth and ray direction) and
     ``memory`` (the agent's failed Founds; ``position`` is its floor position) allows it. The
     simulator then judges the Found on ground truth.
+
+    :raises ValueError: when ``memory`` is given without ``position``.
     """
+    if memory is not None and position is None:
+        raise ValueError("position is None; expected the agent's floor (x, z) to place its pixels in the memory")
     H, W = semantic.shape
     horizontal = _horizontal_scale(W, H, float(pose.yaw), float(pose.horizon)) * depth
     hits = []
@@ -98,7 +102,7 @@ def low_level_action(
     horizon: int | None,
     first: bool,
     memory: FoundMemory | None = None,
-    position: tuple[float, float] = (0.0, 0.0),
+    position: tuple[float, float] | None = None,
 ) -> int | None:
     """One agent's primitive action under the rules of the module docstring (``None``: sub-goal reached).
 

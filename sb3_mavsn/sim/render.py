@@ -54,8 +54,9 @@ class View:
     """``(H, W)`` int16 label ids (:mod:`sb3_mavsn.world.labels`)."""
     instance: np.ndarray
     """``(H, W)`` int32 instance ids (see module docstring)."""
-    horizon: float = 0.0
-    """The camera's horizon in degrees (positive looks down), which the camera's owner knows."""
+    horizon: float | None = None
+    """The camera's horizon in degrees (positive looks down), which the camera's owner knows
+    (the renderer always sets it; ``None`` for a view built without one)."""
 
 
 class _RayTables:

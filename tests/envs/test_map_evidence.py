@@ -1,6 +1,7 @@
-"""The env's map evidence: ``"auto"`` keeps the oracle's max maps (same episodes as before) and
-gives learned labels votes maps; the fused map is the max of the received messages and the
-current own map, so a voxel the own votes map gives up leaves the fused map too."""
+"""The env's map evidence: ``"auto"`` keeps the oracle's max maps (the same episodes as an
+explicit ``map_evidence="max"``) and gives learned labels votes maps; the fused map is the max
+of the received messages and the current own map, so a voxel the own votes map gives up leaves
+the fused map too."""
 
 from __future__ import annotations
 

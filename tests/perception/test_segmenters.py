@@ -10,9 +10,10 @@ from sb3_mavsn.perception.__main__ import main
 from sb3_mavsn.perception.frames import Frames, sample_frames
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
-from sb3_mavsn.perception.network import WEIGHTS_FORMAT, region_graph
+from sb3_mavsn.perception.network import WEIGHTS_FORMAT, NetConfig, region_graph
 from sb3_mavsn.perception.scores import confusion, mean_iou
 from sb3_mavsn.perception.segmenters import OracleSegmenter, make_segmenter
+from sb3_mavsn.perception.training import gather_graphs, train_regionnet
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer, View
@@ -169,3 +170,15 @@ def test_upright_heights_equal_flat_ones_at_horizon_zero_and_follow_the_tilt_oth
     # a camera looking down sees every point lower relative to itself than the image suggests
     assert (tilted.features[:, 24] <= flat.features[: tilted.num_regions, 24] + 1e-6).all()
     assert not np.allclose(tilted.features[:, 24], flat.features[: tilted.num_regions, 24])
+
+
+def test_views_without_a_horizon_and_mismatched_training_features_are_refused(view: View) -> None:
+    seg = LearnedSegmenter.from_file()
+    no_horizon = View(rgb=view.rgb, depth=view.depth, semantic=view.semantic, instance=view.instance)
+    with pytest.raises(ValueError, match="horizon"):
+        seg.segment(no_horizon)
+    with pytest.raises(ValueError, match="horizon"):
+        seg.segment_views([view, no_horizon])
+    data = gather_graphs(2, "train", seed=0, resolution=32, upright=False)
+    with pytest.raises(ValueError, match="upright"):
+        train_regionnet(data, NetConfig(NUM_LABELS, hidden=8, upright=True), epochs=1, progress=False)
