@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
+from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.evaluate import ControllerSpec, check_model_fits
 from sb3_mavsn.models import PRETRAINED_MODEL
 
@@ -91,20 +92,24 @@ class Method:
             return f"not buildable yet: {self.gap}"
         return f"no shipped {suite} weights; train them with {self.train_command(suite)}"
 
-    def spec(self, suite: str) -> ControllerSpec | None:
-        """What drives the agents on ``suite`` (``None`` when :meth:`missing`).
+    def spec(self, suite: str, overrides: Mapping[str, object] | None = None) -> ControllerSpec | None:
+        """What drives the agents on ``suite`` with the method's options and ``overrides`` (``None``
+        when :meth:`missing`).
 
-        :raises ValueError: in one line when the shipped weights do not fit the suite's spaces.
+        :raises ValueError: in one line for options the env refuses, or when the shipped weights
+            do not fit the suite's spaces under them.
         """
+        options = {**self.options, **(overrides or {})}
+        EnvConfig.from_kwargs(**options)
         if self.controller is not None:
             return ControllerSpec(controller=self.controller)
         path = self.weights_for(suite)
         if path is None:
             return None
         env_id = SUITES[suite]
-        spec = ControllerSpec(model=path, env_id=env_id, options=tuple(sorted(self.options.items())))
+        spec = ControllerSpec(model=path, env_id=env_id, options=tuple(sorted(options.items())))
         try:
-            check_model_fits(spec.loaded_model(), env_id, **self.options)
+            check_model_fits(spec.loaded_model(), env_id, **options)
         except ValueError as exc:
             raise ValueError(f"{self.slug}: its {suite} weights {path!r} do not fit {env_id}: {exc}") from None
         return spec

@@ -49,12 +49,12 @@ def reproduce(
 ) -> dict[str, Cells]:
     """Every row's cells in percent (all ``None`` for a row that cannot be evaluated).
 
-    Every row's controller is built first, so that weights that do not fit the suite fail
-    before any episode runs.
+    Every row's controller is built first, with ``overrides``, so that bad options and weights
+    that do not fit the suite fail before any episode runs.
 
     :raises ValueError: for weights that do not fit the suite, or bad options.
     """
-    specs = {slug: method(slug).spec(entry.suite) for slug in entry.rows}
+    specs = {slug: method(slug).spec(entry.suite, overrides) for slug in entry.rows}
     out: dict[str, Cells] = {}
     for slug, spec in specs.items():
         if spec is None:

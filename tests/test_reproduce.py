@@ -17,7 +17,7 @@ from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import CONTROLLERS
 from sb3_mavsn.methods import METHODS, PACKAGE, RECIPES, SUITES, TABLES, check_suite, method, table
 from sb3_mavsn.models import PRETRAINED_MODEL
-from sb3_mavsn.reproduce import METRICS, format_table, main
+from sb3_mavsn.reproduce import METRICS, format_table, main, reproduce
 from sb3_mavsn.training.train import build_parser
 
 TINY = ["--episodes", "1", "--agents", "1", "2", "--objects", "known", "--set", "max_steps=20"]
@@ -84,6 +84,13 @@ def test_rooms_weights_on_apartments_are_a_one_line_error() -> None:
     with pytest.raises(ValueError, match=r"ours: its apartments weights .* do not fit MAVSN-Apartments-v0") as caught:
         wrong.spec("apartments")
     assert "16, 16" in str(caught.value) and "24, 24" in str(caught.value) and "\n" not in str(caught.value)
+
+
+def test_bad_overrides_fail_before_any_episode_runs() -> None:
+    with pytest.raises(ValueError, match="max_step"):
+        reproduce(TABLES["table1"], [1], ["known"], episodes=1, progress=False, max_step=20)
+    with pytest.raises(ValueError, match=r"ours: its rooms weights .* do not fit"):  # the spaces change
+        reproduce(TABLES["table1"], [1], ["known"], episodes=1, progress=False, action_mode="primitive")
 
 
 def test_paper_figures_match_the_tex_cells_checked_by_hand() -> None:
