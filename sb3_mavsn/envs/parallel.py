@@ -288,8 +288,9 @@ class MAVSNParallelEnv(ParallelEnv):
                 know.blocked.add((before[a].gx + dx, before[a].gz + dz))
             if a in claimed:
                 remember_failed_found(
-                    know.memory, claimed[a], result.found[a], know.semantic, know.depth, before[a], sim.position(a)
-                )
+                    know.memory, claimed[a], result.found[a], know.semantic, know.depth, before[a], sim.position(a),
+                    sim.min_pixels,
+                )  # fmt: skip
             if result.found[a]:
                 any_found = True
                 extra[a] += self.config.found_reward * len(result.found[a])

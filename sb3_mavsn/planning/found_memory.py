@@ -8,12 +8,13 @@ would otherwise issue Found at every step until its episode runs out: in the pap
 (docs/perception.md).
 
 :class:`FoundMemory` records, per target category, the map cells of the pixels that made a
-failed Found and how many pixels showed the target then. A later Found is allowed when
+failed Found (the ones labelled as the target within reach; farther ones may be a true target)
+and how many they were. A later Found is allowed when its pixels within reach
 
-- the target shows at least ``min_pixels`` pixels *outside* rejected cells (new evidence), or
-- all its pixels together are at least :data:`RETRY_GROWTH` times the largest failed attempt
-  on the cells they cover (the agent came closer: a true target that was too small in view
-  at the first try is found after all).
+- number at least ``min_pixels`` *outside* rejected cells (new evidence), or
+- number at least :data:`RETRY_GROWTH` times the largest failed attempt on the cells they
+  cover (the agent came closer: a true target that was too small in view at the first try is
+  found after all).
 
 Each retry on the same object at least doubles its pixel count, so a mislabelled object costs
 a handful of steps rather than the rest of the episode.

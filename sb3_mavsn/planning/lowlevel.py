@@ -55,23 +55,34 @@ def visible_near_targets(
 
     A target counts when its label covers at least ``min_pixels`` pixels, the nearest of them
     lies less than :data:`FOUND_DISTANCE` away horizontally (from depth and ray direction) and
-    ``memory`` (the agent's failed Founds; ``position`` is its floor position) allows it. The
-    simulator then judges the Found on ground truth.
+    ``memory`` (the agent's failed Founds; ``position`` is its floor position) allows its pixels
+    within reach. The simulator then judges the Found on ground truth.
 
     :raises ValueError: when ``memory`` is given without ``position``.
     """
     if memory is not None and position is None:
         raise ValueError("position is None; expected the agent's floor (x, z) to place its pixels in the memory")
-    H, W = semantic.shape
-    horizontal = _horizontal_scale(W, H, float(pose.yaw), float(pose.horizon)) * depth
     hits = []
     for target in targets:
-        mask = semantic == category_label(target)
-        if np.count_nonzero(mask) < min_pixels or float(horizontal[mask].min()) >= FOUND_DISTANCE:
+        near = _pixels_in_reach(semantic, depth, pose, target, min_pixels)
+        if near is None:
             continue
-        if memory is None or memory.allows(target, mask, depth, position, pose.yaw, pose.horizon, min_pixels):
+        if memory is None or memory.allows(target, near, depth, position, pose.yaw, pose.horizon, min_pixels):  # type: ignore[arg-type]
             hits.append(target)
     return tuple(hits)
+
+
+def _pixels_in_reach(
+    semantic: np.ndarray, depth: np.ndarray, pose: Pose, target: str, min_pixels: int
+) -> np.ndarray | None:
+    """The pixels labelled ``target`` closer than :data:`FOUND_DISTANCE` horizontally, or ``None``
+    unless the label covers ``min_pixels`` pixels and one of them is that close."""
+    H, W = semantic.shape
+    mask = semantic == category_label(target)
+    if np.count_nonzero(mask) < min_pixels:
+        return None
+    near = mask & (_horizontal_scale(W, H, float(pose.yaw), float(pose.horizon)) * depth < FOUND_DISTANCE)
+    return near if near.any() else None
 
 
 def remember_failed_found(
@@ -82,11 +93,14 @@ def remember_failed_found(
     depth: np.ndarray,
     pose: Pose,
     position: tuple[float, float],
+    min_pixels: int,
 ) -> None:
-    """After a Found of the ``claimed`` targets, record in ``memory`` the ones the simulator did not find."""
+    """After a Found of the ``claimed`` targets, record in ``memory`` the pixels within reach of the
+    ones the simulator did not find (those pixels made the claim; farther ones may be a true target)."""
     for target in claimed:
-        if target not in found:
-            memory.reject(target, semantic == category_label(target), depth, position, pose.yaw, pose.horizon)
+        near = None if target in found else _pixels_in_reach(semantic, depth, pose, target, min_pixels)
+        if near is not None:
+            memory.reject(target, near, depth, position, pose.yaw, pose.horizon)
 
 
 def low_level_action(
