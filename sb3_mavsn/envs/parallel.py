@@ -81,7 +81,7 @@ from sb3_mavsn.envs.trace import EpisodeTrace
 from sb3_mavsn.mapping.prior import load_graph, related_categories
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MapFrame
 from sb3_mavsn.perception.segmenters import make_segmenter
-from sb3_mavsn.planning.lowlevel import low_level_action, macro_step, remember_failed_found, visible_near_targets
+from sb3_mavsn.planning.lowlevel import found_claims, low_level_action, macro_step, remember_failed_found
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.scenes.tasks import Task, load_task_set
 from sb3_mavsn.sim.navgrid import YAW_STEP
@@ -253,24 +253,23 @@ class MAVSNParallelEnv(ParallelEnv):
             position=sim.position(a),
         )
 
-    def _claimed_targets(self, a: int) -> tuple[str, ...]:
-        """The unfound targets agent ``a``'s own perception shows within reach (what its Found claims)."""
+    def _found_claims(self, a: int) -> dict[str, np.ndarray]:
+        """What agent ``a``'s Found claims: unfound targets its own perception shows within reach
+        (:func:`~sb3_mavsn.planning.lowlevel.found_claims`)."""
         sim, know = self._sim, self._know[a]
         assert sim is not None and know.semantic is not None and know.depth is not None
         remaining = tuple(t for t in sim.targets if t not in know.found)
         pose = sim.poses[a]
-        return visible_near_targets(
-            know.semantic, know.depth, pose, remaining, sim.min_pixels, know.memory, sim.position(a)
-        )
+        return found_claims(know.semantic, know.depth, pose, remaining, sim.min_pixels, know.memory, sim.position(a))
 
     def _primitive_step(self, actions: list[int]) -> tuple[list[float], bool]:
         """Apply one primitive step for all agents; returns extra rewards and whether a target was found."""
         sim, comm = self._sim, self._comm
         assert sim is not None and comm is not None
         before = [sim.poses[a] for a in range(sim.num_agents)]
-        claimed = {a: self._claimed_targets(a) for a, act in enumerate(actions) if act == Action.FOUND}
+        claims = {a: self._found_claims(a) for a, act in enumerate(actions) if act == Action.FOUND}
         if self.trace is not None:
-            self.trace.observe(sim, self._know, actions, self._step_count)
+            self.trace.observe(sim, self._know, actions, self._step_count, claims)
         result = sim.step(actions)
         if self.trace is not None:
             self.trace.record(result)
@@ -286,11 +285,8 @@ class MAVSNParallelEnv(ParallelEnv):
             if act == Action.MOVE_AHEAD and not result.success[a]:
                 dx, dz = YAW_STEP[before[a].yaw]
                 know.blocked.add((before[a].gx + dx, before[a].gz + dz))
-            if a in claimed:
-                remember_failed_found(
-                    know.memory, claimed[a], result.found[a], know.semantic, know.depth, before[a], sim.position(a),
-                    sim.min_pixels,
-                )  # fmt: skip
+            if a in claims:
+                remember_failed_found(know.memory, claims[a], result.found[a], know.depth, before[a], sim.position(a))
             if result.found[a]:
                 any_found = True
                 extra[a] += self.config.found_reward * len(result.found[a])

@@ -14,14 +14,13 @@ classification of a trace lives above the environments (:mod:`sb3_mavsn.diagnosi
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from sb3_mavsn.envs.knowledge import AgentKnowledge
 from sb3_mavsn.mapping.groundtruth import ground_truth_map
-from sb3_mavsn.planning.lowlevel import visible_near_targets
 from sb3_mavsn.sim.simulator import Action, Simulator, StepResult, footprint_distance
 from sb3_mavsn.world.labels import CATEGORY_IDS, category_label
 
@@ -92,8 +91,16 @@ class EpisodeTrace:
                 trace._footprints[ident] = obj.footprint
         return trace
 
-    def observe(self, sim: Simulator, know: Sequence[AgentKnowledge], actions: Sequence[int], step: int) -> None:
-        """Note every active agent's view before ``sim.step(actions)``, the episode's primitive step ``step``."""
+    def observe(
+        self,
+        sim: Simulator,
+        know: Sequence[AgentKnowledge],
+        actions: Sequence[int],
+        step: int,
+        claims: Mapping[int, Mapping[str, np.ndarray]],
+    ) -> None:
+        """Note every active agent's view before ``sim.step(actions)``, the episode's primitive step
+        ``step``; ``claims`` holds each Found's claimed targets (:func:`~sb3_mavsn.planning.lowlevel.found_claims`)."""
         self._pending = []
         for a, act in enumerate(actions):
             if sim.done[a]:
@@ -111,9 +118,11 @@ class EpisodeTrace:
                 agreed = np.bincount(view.instance[labels == category_label(target)], minlength=max(ids) + 1)
                 if any(agreed[i] >= self.min_pixels for i in ids):
                     labelled.append(target)
-            claims = self._claims(sim, a, know[a], view.semantic, view.instance) if act == Action.FOUND else ()
+            checked = ()
+            if act == Action.FOUND:
+                checked = self._claims(sim, a, know[a], claims[a], view.semantic, view.instance)
             self._pending.append(
-                AgentStep(step, a, int(act), (), sim.visible_targets(a), tuple(in_view), tuple(labelled), claims)
+                AgentStep(step, a, int(act), (), sim.visible_targets(a), tuple(in_view), tuple(labelled), checked)
             )
 
     def _claims(
@@ -121,16 +130,14 @@ class EpisodeTrace:
         sim: Simulator,
         a: int,
         know: AgentKnowledge,
+        claimed: Iterable[str],
         semantic: np.ndarray,
         instance: np.ndarray,
     ) -> tuple[FoundClaim, ...]:
-        """What agent ``a``'s Found claims: the low level's Found rule on its own labels, checked on ground truth."""
-        assert know.semantic is not None and know.depth is not None
-        remaining = tuple(t for t in self.targets if t not in know.found)
+        """Agent ``a``'s Found on the ``claimed`` targets (the low level's Found rule on its own labels),
+        checked on ground truth."""
+        assert know.semantic is not None
         x, z = sim.position(a)
-        claimed = visible_near_targets(
-            know.semantic, know.depth, sim.poses[a], remaining, self.min_pixels, know.memory, (x, z)
-        )
         claims = []
         for target in claimed:
             label = category_label(target)

@@ -6,7 +6,7 @@ Rules, in order, for an agent that is not Done:
 1. **Done** once the agent knows every target is found (found events reach every agent).
 2. **Found** when its own perception shows an unfound target covering at least ``min_pixels``
    pixels whose nearest pixel lies closer than :data:`~sb3_mavsn.sim.simulator.FOUND_DISTANCE`
-   horizontally (:func:`visible_near_targets`), unless a Found already failed there
+   horizontally (:func:`found_claims`), unless a Found already failed there
    (:class:`~sb3_mavsn.planning.found_memory.FoundMemory`); the simulator then judges it on
    ground truth.
 3. Otherwise the BFS step towards the sub-goal on the agent's own map
@@ -42,7 +42,7 @@ def _horizontal_scale(width: int, height: int, yaw: float, horizon: float) -> np
     return scale
 
 
-def visible_near_targets(
+def found_claims(
     semantic: np.ndarray,
     depth: np.ndarray,
     pose: Pose,
@@ -50,8 +50,9 @@ def visible_near_targets(
     min_pixels: int,
     memory: FoundMemory | None = None,
     position: tuple[float, float] | None = None,
-) -> tuple[str, ...]:
-    """Targets the agent's *own perception* shows in view closer than the Found distance.
+) -> dict[str, np.ndarray]:
+    """What a Found would claim: the targets the agent's *own perception* shows in view closer than
+    the Found distance, each with its labelled pixels within reach (``(H, W)`` bool).
 
     A target counts when its label covers at least ``min_pixels`` pixels, the nearest of them
     lies less than :data:`FOUND_DISTANCE` away horizontally (from depth and ray direction) and
@@ -62,14 +63,14 @@ def visible_near_targets(
     """
     if memory is not None and position is None:
         raise ValueError("position is None; expected the agent's floor (x, z) to place its pixels in the memory")
-    hits = []
+    claims = {}
     for target in targets:
         near = _pixels_in_reach(semantic, depth, pose, target, min_pixels)
         if near is None:
             continue
         if memory is None or memory.allows(target, near, depth, position, pose.yaw, pose.horizon, min_pixels):  # type: ignore[arg-type]
-            hits.append(target)
-    return tuple(hits)
+            claims[target] = near
+    return claims
 
 
 def _pixels_in_reach(
@@ -87,19 +88,17 @@ def _pixels_in_reach(
 
 def remember_failed_found(
     memory: FoundMemory,
-    claimed: tuple[str, ...],
+    claims: dict[str, np.ndarray],
     found: tuple[str, ...],
-    semantic: np.ndarray,
     depth: np.ndarray,
     pose: Pose,
     position: tuple[float, float],
-    min_pixels: int,
 ) -> None:
-    """After a Found of the ``claimed`` targets, record in ``memory`` the pixels within reach of the
-    ones the simulator did not find (those pixels made the claim; farther ones may be a true target)."""
-    for target in claimed:
-        near = None if target in found else _pixels_in_reach(semantic, depth, pose, target, min_pixels)
-        if near is not None:
+    """After a Found with ``claims`` (:func:`found_claims`), record in ``memory`` the pixels within
+    reach of the targets the simulator did not find (those pixels made the claim; farther ones may
+    be a true target)."""
+    for target, near in claims.items():
+        if target not in found:
             memory.reject(target, near, depth, position, pose.yaw, pose.horizon)
 
 
@@ -130,7 +129,7 @@ def low_level_action(
     """
     if not remaining:
         return int(Action.DONE)
-    if visible_near_targets(semantic, depth, pose, remaining, min_pixels, memory, position):
+    if found_claims(semantic, depth, pose, remaining, min_pixels, memory, position):
         return int(Action.FOUND)
     action = next_action(pose, goal, occupied, bounds, blocked, horizon=horizon)
     if action is None:
