@@ -32,15 +32,26 @@ SUITES = {"rooms": "MAVSN-v0", "apartments": "MAVSN-Apartments-v0"}
 PAPER_SETTING: dict[str, object] = {"segmentation": "learned", "codec": "autoencoder"}
 """The paper's perception and channel, for every map method."""
 PACKAGE = Path(__file__).resolve().parent
-RECIPES: dict[str, tuple[str, ...]] = {
-    "dagger-spatial": (
-        "--agents", "3", "--n-envs", "4", "--timesteps", "0", "--config", "zoo_configs/ppo_spatial.yml",
-        "--imitate-decisions", "20000", "--imitate-rounds", "4", "--imitate-epochs", "4", "--imitate-noise", "0.1",
-    ),
-    "ppo-dense": ("--agents", "3", "--n-envs", "4", "--timesteps", "200000", "--config", "zoo_configs/ppo.yml"),
-}  # fmt: skip
-"""``python -m sb3_mavsn.train`` arguments of each training recipe (``dagger-spatial``: the shipped policy's;
-``ppo-dense``: PPO from scratch, for the methods the sub-goal teacher cannot label)."""
+RECIPE_ARGUMENTS: tuple[str, ...] = (
+    "--agents", "3", "--n-envs", "4", "--timesteps", "0",
+    "--imitate-decisions", "20000", "--imitate-rounds", "4", "--imitate-epochs", "4", "--imitate-noise", "0.1",
+)  # fmt: skip
+"""``python -m sb3_mavsn.train`` flags of the one recipe every learned method is trained with
+(``train --method`` puts them before the user's own flags, which win): 4 DAgger rounds of 20,000
+agent decisions of the privileged teacher (:mod:`sb3_mavsn.training.imitation`), no PPO step yet."""
+RECIPE_HYPERPARAMETERS: dict[str, object] = {
+    "learning_rate": 0.0001,
+    "gamma": 0.99,
+    "n_steps": 64,
+    "batch_size": 128,
+    "n_epochs": 4,
+    "gae_lambda": 0.95,
+    "ent_coef": 0.001,
+    "clip_range": 0.2,
+}
+"""PPO hyperparameters of the recipe (those of ``zoo_configs/ppo_spatial.yml``; a test keeps them
+equal). Without PPO steps only ``gamma`` matters: it discounts the value targets of the clone."""
+POLICY_MODULE = "sb3_mavsn.policies"
 
 
 @dataclass(frozen=True)
@@ -50,10 +61,10 @@ class Method:
     :param slug: the command-line name.
     :param name: the name the paper's tables print.
     :param options: env options on top of the suite's id.
-    :param policy: the policy class a learned method trains (``sb3_mavsn.policies``), else ``None``.
+    :param policy: the policy class a learned method trains (``sb3_mavsn.policies``) with the
+        recipe (:data:`RECIPE_ARGUMENTS`), else ``None``.
     :param controller: the reference controller (:data:`~sb3_mavsn.controllers.CONTROLLERS`) of a
         method that learns nothing, else ``None``.
-    :param recipe: the :data:`RECIPES` entry that trains ``policy``; ``None`` when there is none yet.
     :param weights: shipped weights per suite, a path inside the package (``None``: not shipped).
     :param weights_setting: env options the shipped weights were trained with, where they differ from ``options``.
     :param gap: what the project lacks to build the method as the paper describes it (``None``: nothing).
@@ -64,7 +75,6 @@ class Method:
     options: Mapping[str, object] = field(default_factory=dict, hash=False)
     policy: str | None = None
     controller: str | None = None
-    recipe: str | None = None
     weights: Mapping[str, str | None] = field(default_factory=dict, hash=False)
     weights_setting: Mapping[str, object] = field(default_factory=dict, hash=False)
     gap: str | None = None
@@ -114,19 +124,38 @@ class Method:
             raise ValueError(f"{self.slug}: its {suite} weights {path!r} do not fit {env_id}: {exc}") from None
         return spec
 
+    @property
+    def trainable(self) -> bool:
+        """Whether ``python -m sb3_mavsn.train --method`` can train it (a learned method the project can build)."""
+        return self.policy is not None and self.gap is None
+
+    def hyperparameters(self) -> dict[str, object]:
+        """The recipe's PPO hyperparameters with the method's policy class (as an RL-Zoo entry).
+
+        :raises ValueError: for a method that learns nothing.
+        """
+        if self.policy is None:
+            raise ValueError(f"method {self.slug!r} is the {self.controller!r} controller; it has no policy to train")
+        return {"policy": f"{POLICY_MODULE}.{self.policy}", **RECIPE_HYPERPARAMETERS}
+
     def train_command(self, suite: str) -> str | None:
-        """The ``python -m sb3_mavsn.train`` line of the method's recipe on ``suite`` (``None``: no recipe)."""
-        if self.recipe is None:
+        """The ``python -m sb3_mavsn.train`` line that trains the method on ``suite`` (``None``: not trainable)."""
+        if not self.trainable:
             return None
-        words = ["python", "-m", "sb3_mavsn.train", "--env", SUITES[check_suite(suite)], *RECIPES[self.recipe]]
-        if self.options:
-            words += ["--set", *(f"{key}={_cli_value(value)}" for key, value in self.options.items())]
-        return shlex.join(words)
+        return shlex.join(
+            ["python", "-m", "sb3_mavsn.train", "--method", self.slug, "--env", SUITES[check_suite(suite)]]
+        )
 
-
-def _cli_value(value: object) -> str:
-    """An option value as ``--set`` reads it back (JSON for booleans)."""
-    return str(value).lower() if isinstance(value, bool) else str(value)
+    def why_untrainable(self) -> str | None:
+        """Why ``train --method`` refuses the method, in one line (``None``: it trains)."""
+        if self.controller is not None:
+            return (
+                f"method {self.slug!r} is the {self.controller!r} controller and learns nothing; "
+                f"evaluate it with python -m sb3_mavsn.evaluate --controller {self.controller}"
+            )
+        if self.gap is not None:
+            return f"method {self.slug!r} cannot be trained yet: {self.gap}"
+        return None
 
 
 def check_suite(suite: str) -> str:
@@ -140,8 +169,8 @@ def check_suite(suite: str) -> str:
 
 
 _RGB = {"observation": "rgb", "sharing": "none", "action_mode": "primitive"}
-_MAP_POLICY = {"policy": "SpatialMAVSNPolicy", "recipe": "dagger-spatial"}
-_DENSE_POLICY = {"policy": "MAVSNPolicy", "recipe": "ppo-dense"}  # what the sub-goal teacher cannot label
+_MAP_POLICY = {"policy": "SpatialMAVSNPolicy"}  # one logit per sub-goal cell
+_DENSE_POLICY = {"policy": "MAVSNPolicy"}  # primitive actions: the dense head
 METHODS: dict[str, Method] = {
     m.slug: m
     for m in (

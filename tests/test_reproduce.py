@@ -15,7 +15,7 @@ import sb3_mavsn
 from sb3_mavsn import policies
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import CONTROLLERS
-from sb3_mavsn.methods import METHODS, PACKAGE, RECIPES, SUITES, TABLES, check_suite, method, table
+from sb3_mavsn.methods import METHODS, PACKAGE, SUITES, TABLES, check_suite, method, table
 from sb3_mavsn.models import PRETRAINED_MODEL
 from sb3_mavsn.reproduce import METRICS, format_table, main, reproduce
 from sb3_mavsn.training.train import build_parser
@@ -44,7 +44,6 @@ def test_every_entry_names_what_exists() -> None:
         assert (entry.controller is None) != (entry.policy is None and entry.gap is None), entry.slug
         assert entry.controller is None or entry.controller in CONTROLLERS, entry.slug
         assert entry.policy is None or hasattr(policies, entry.policy), entry.slug
-        assert entry.recipe is None or entry.recipe in RECIPES, entry.slug
         assert set(entry.weights) <= set(SUITES), entry.slug
         command = entry.train_command("rooms")
         if command is not None:  # the recipe is a command line the training command accepts

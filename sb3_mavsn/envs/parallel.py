@@ -229,21 +229,24 @@ class MAVSNParallelEnv(ParallelEnv):
             know.fuse()
 
     # -------------------------------------------------------------- low level
-    def _low_level_action(self, a: int, first: bool) -> int | None:
-        """Agent ``a``'s primitive action from :func:`~sb3_mavsn.planning.lowlevel.low_level_action`."""
+    def _low_level_action(self, a: int, first: bool, goal: tuple[int, int] | None = None) -> int | None:
+        """Agent ``a``'s primitive action from :func:`~sb3_mavsn.planning.lowlevel.low_level_action`
+        towards ``goal`` (``None``: its sub-goal, else where it stands)."""
         sim, know = self._sim, self._know[a]
         assert sim is not None
         if sim.done[a]:
             return int(Action.DONE)
         assert know.semantic is not None and know.depth is not None
         pose = sim.poses[a]
+        if goal is None:
+            goal = know.subgoal if know.subgoal is not None else (pose.gx, pose.gz)
         return low_level_action(
             pose,
             know.semantic,
             know.depth,
             remaining=tuple(t for t in sim.targets if t not in know.found),
             occupied=know.own.marked([OCCUPIED_CHANNEL]),
-            goal=know.subgoal if know.subgoal is not None else (pose.gx, pose.gz),
+            goal=goal,
             bounds=sim.scene.bounds,
             blocked=know.blocked,
             min_pixels=sim.min_pixels,
@@ -302,10 +305,31 @@ class MAVSNParallelEnv(ParallelEnv):
 
     def teacher_subgoal(self, agent: str) -> int:
         """Privileged sub-goal of :mod:`sb3_mavsn.envs.teacher` for ``agent`` (not an observation)."""
+        return self._teacher_subgoal(self._agent_index(agent, "teacher_subgoal"))
+
+    def teacher_action(self, agent: str) -> int:
+        """The privileged teacher's action for ``agent`` in this env's action space: the sub-goal of
+        :meth:`teacher_subgoal`, or with ``action_mode="primitive"`` the primitive action the low
+        level takes towards it (the hierarchical teacher played one step at a time: Found, Done
+        and BFS moves on the agent's own map, as in a sub-goal's first step)."""
+        a = self._agent_index(agent, "teacher_action")
+        subgoal = self._teacher_subgoal(a)
+        if self.config.action_mode == "subgoal":
+            return subgoal
+        assert self._sim is not None
+        goal = self.config.subgoals.point(subgoal, self._sim.scene.bounds)
+        action = self._low_level_action(a, first=True, goal=goal)
+        assert action is not None  # a first step always acts
+        return action
+
+    def _agent_index(self, agent: str, caller: str) -> int:
+        if self._sim is None or agent not in self.possible_agents:
+            raise ValueError(f"{caller}({agent!r}): expected one of {self.possible_agents} after reset()")
+        return self.possible_agents.index(agent)
+
+    def _teacher_subgoal(self, a: int) -> int:
         sim = self._sim
-        if sim is None or agent not in self.possible_agents:
-            raise ValueError(f"teacher_subgoal({agent!r}): expected one of {self.possible_agents} after reset()")
-        a = self.possible_agents.index(agent)
+        assert sim is not None
         return teacher_subgoal(self._fields, sim.poses[a], sim.position(a), self.config.subgoals, sim.scene.bounds)
 
     # ------------------------------------------------------------------- step

@@ -3,6 +3,7 @@ constructed by keyword and checked once, with errors that name the command-line 
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -25,6 +26,9 @@ class TrainConfig:
         ``n_envs``; ``None``: one per copy up to the machine's cores when ``n_envs > 1`` (the
         command's default, ``--workers``).
     :param config: RL-Zoo YAML of hyperparameters (``--config``).
+    :param hyperparameters: the hyperparameters themselves (an RL-Zoo entry, ``policy`` included),
+        instead of ``config``: a method's recipe (``--method``).
+    :param method: the :mod:`sb3_mavsn.methods` slug this run trains (``--method``), kept in ``run.json``.
     :param out: the run folder (``--out``).
     :param resume: continue from the newest good checkpoint in ``out`` (``--resume``).
     :param checkpoint_every: decisions between checkpoints (``--checkpoint-every``).
@@ -48,6 +52,8 @@ class TrainConfig:
     n_envs: int = 2
     workers: int | None = 0
     config: str | None = None
+    hyperparameters: Mapping[str, Any] | None = None
+    method: str | None = None
     out: str = "runs/train"
     resume: bool = False
     checkpoint_every: int = 5_000
@@ -84,6 +90,8 @@ class TrainConfig:
                     raise ValueError(f"{flag} is {value}; expected {expected}")
             if not is_number(self.imitate_noise) or not 0.0 <= self.imitate_noise <= 1.0:
                 raise ValueError(f"--imitate-noise is {self.imitate_noise}; expected a fraction in 0..1")
+        if self.config is not None and self.hyperparameters is not None:
+            raise ValueError(f"--config {self.config!r}: the hyperparameters are given already (a method's recipe)")
         if self.resume and self.imitate_decisions:
             raise ValueError(
                 f"--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with {self.algo}"

@@ -6,7 +6,10 @@ env knows the real scene, so it can name, for every agent, the sub-goal that a p
 informed agent would take (:meth:`MAVSNParallelEnv.teacher_subgoal`: the map cell of the unfound
 target instance it reaches first). The policy sees only its own observation, so cloning the
 teacher teaches it to read the maps: head for a target on the semantic map, and
-otherwise for where the prior and the explored area say targets are likely.
+otherwise for where the prior and the explored area say targets are likely. With primitive
+actions (the paper's "w/o HieDec." ablation) the label is the primitive action the low level
+takes towards that sub-goal, Found and Done included (:meth:`MAVSNParallelEnv.teacher_action`),
+so both decision structures imitate the same behaviour.
 
 The data follow DAgger (Ross et al., 2011): the first round is played by the teacher with a
 fraction ``noise`` of uniformly random sub-goals (so that recovering from off-path states is in
@@ -39,11 +42,12 @@ from torch.nn import functional
 import sb3_mavsn
 from sb3_mavsn.checks import is_int
 from sb3_mavsn.controllers import PolicyController
+from sb3_mavsn.sim.simulator import Action
 
 
 @dataclass(frozen=True)
 class Demonstrations:
-    """Stacked agent decisions: observations by key, the teacher's sub-goals, discounted returns."""
+    """Stacked agent decisions: observations by key, the teacher's actions, discounted returns."""
 
     observations: dict[str, np.ndarray]
     actions: np.ndarray
@@ -74,22 +78,26 @@ def collect_demonstrations(
     """At least ``decisions`` agent decisions on random tasks of the env's task set, labelled by the teacher.
 
     :param student: an SB3 model that acts (sampled actions); ``None``: the teacher acts.
-    :param noise: with ``student=None``, the fraction of uniformly random sub-goals.
+    :param noise: with ``student=None``, the fraction of uniformly random actions (sub-goals, or
+        primitive actions other than Done, which would end the agent's episode).
 
     Task ``k`` of the run is drawn from a generator seeded with ``seed`` and played with seed
     ``seed + k``, so the same arguments give the same demonstrations.
 
     :raises ValueError: for an unknown env or option, ``decisions < 1``, a noise outside 0..1,
-        or an env without sub-goal actions and map observations.
+        or an env without map observations.
     """
     if not is_int(decisions) or decisions < 1:
         raise ValueError(f"decisions is {decisions!r}; expected a positive integer")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise is {noise!r}; expected a fraction in 0..1")
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-    if env.config.action_mode != "subgoal" or env.config.observation != "map":
-        raise ValueError("imitation needs action_mode='subgoal' and observation='map' (the teacher names sub-goals)")
+    if env.config.observation != "map":
+        raise ValueError(f"imitation needs observation='map'; got {env.config.observation!r}")
     actor = PolicyController(student) if student is not None else None
+    choices = np.arange(env.action_space(env.possible_agents[0]).n)
+    if env.config.action_mode == "primitive":
+        choices = choices[choices != Action.DONE]
     rng = np.random.default_rng(seed)
     names = list(env.possible_agents)
     observations: dict[str, list[np.ndarray]] = {}
@@ -102,12 +110,12 @@ def collect_demonstrations(
         obs, _ = env.reset(seed=seed + episode, options={"task_index": int(rng.integers(env.num_tasks))})
         trajectories: list[list[tuple[dict[str, np.ndarray], int, float]]] = [[] for _ in names]
         while env.agents:
-            labels = {name: env.teacher_subgoal(name) for name in names}
+            labels = {name: env.teacher_action(name) for name in names}
             if actor is not None:
                 chosen = {name: actor.act(a, obs[name]) for a, name in enumerate(names)}
             else:
                 chosen = {
-                    name: int(rng.integers(env.action_space(name).n)) if rng.random() < noise else labels[name]
+                    name: int(choices[rng.integers(len(choices))]) if rng.random() < noise else labels[name]
                     for name in names
                 }
             following, rewards, _, _, _ = env.step(chosen)

@@ -232,7 +232,9 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     if previous.get("algo", algo) != algo:
         raise ValueError(f"--algo {algo!r}: the run in {out!r} trains {previous['algo']!r}; resume it with that")
     # a resumed run keeps its own hyperparameters
-    hyper = previous.get("hyperparameters") or load_hyperparameters(cfg.config, algo, env_id)
+    hyper = previous.get("hyperparameters") or (
+        dict(cfg.hyperparameters) if cfg.hyperparameters is not None else load_hyperparameters(cfg.config, algo, env_id)
+    )
     policy = resolve_policy(hyper.get("policy"))
     total = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).num_tasks
     training = {**options, "task_range": (0, total - HELD_OUT)}
@@ -262,6 +264,7 @@ def train(config: TrainConfig) -> BaseAlgorithm:
         def write_record() -> None:
             record = {
                 "algo": algo,
+                "method": previous.get("method", cfg.method),
                 "env": env_id,
                 "agents": num_agents,
                 "seed": seed,
@@ -332,6 +335,12 @@ def build_parser() -> argparse.ArgumentParser:
     """The command-line parser (also reads recorded train commands, see ``sb3_mavsn.training.shipping``)."""
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.train", description=__doc__.splitlines()[0])
     parser.add_argument("--algo", default="ppo", help=f"one of {sorted(ALGOS)}")
+    parser.add_argument(
+        "--method",
+        default=None,
+        help="a learned method of sb3_mavsn.methods (e.g. ours, central): its recipe, policy and env options; "
+        "flags given too override the recipe's",
+    )
     parser.add_argument("--env", default="MAVSN-v0")
     parser.add_argument("--agents", type=int, default=3)
     parser.add_argument("--timesteps", type=int, default=15_000, help="agent decisions to train for")
@@ -363,10 +372,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    args = build_parser().parse_args(argv)
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    hyperparameters, options = None, parse_options(args.set)
+    if args.method is not None:
+        from sb3_mavsn.methods import RECIPE_ARGUMENTS, SUITES, method
+
+        chosen = method(args.method)
+        reason = chosen.why_untrainable()
+        if reason is not None:
+            raise ValueError(reason)
+        if args.env not in SUITES.values():
+            raise ValueError(
+                f"--env {args.env!r}: a method trains on a suite; expected one of {sorted(SUITES.values())}"
+            )
+        args = parser.parse_args([*RECIPE_ARGUMENTS, *argv])  # the user's flags come later and win
+        hyperparameters, options = chosen.hyperparameters(), {**chosen.options, **options}
     if args.final_eval_episodes < 0:
         raise ValueError(f"--final-eval-episodes is {args.final_eval_episodes}; expected 0 (none) or more")
-    options = parse_options(args.set)
     start = time.monotonic()
     try:
         model = train(
@@ -379,6 +402,8 @@ def main(argv: list[str] | None = None) -> int:
                 n_envs=args.n_envs,
                 workers=args.workers,
                 config=args.config,
+                hyperparameters=hyperparameters,
+                method=args.method,
                 out=args.out,
                 resume=args.resume,
                 checkpoint_every=args.checkpoint_every,
@@ -399,7 +424,14 @@ def main(argv: list[str] | None = None) -> int:
     model.env.close()  # the env copies' worker processes
     if args.final_eval_episodes:
         table = final_evaluation(
-            model, args.algo, args.env, args.agents, args.final_eval_episodes, args.seed, options, args.out
+            model,
+            args.method or args.algo,
+            args.env,
+            args.agents,
+            args.final_eval_episodes,
+            args.seed,
+            options,
+            args.out,
         )
         print(f"\n{table}\n\nwrote {os.path.join(args.out, 'results.csv')} and results.json")
     return 0
