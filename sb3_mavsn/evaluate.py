@@ -45,6 +45,7 @@ from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
 from sb3_mavsn.processes import one_torch_thread
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps
+from sb3_mavsn.video import episode_video_name, write_video
 
 
 @dataclass(frozen=True)
@@ -100,14 +101,24 @@ def _describe(space: object) -> str:
     return repr(space)
 
 
-def run_episode(env: object, controller: Controller, task_index: int, seed: int) -> tuple[bool, int]:
-    """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps)."""
+def run_episode(
+    env: object, controller: Controller, task_index: int, seed: int, frames: list[np.ndarray] | None = None
+) -> tuple[bool, int]:
+    """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps).
+
+    :param frames: when given, ``env.render()`` after the reset and after every decision is appended
+        (the env needs ``render_mode="rgb_array"``).
+    """
     controller.reset(seed)
     observations, infos = env.reset(seed=seed, options={"task_index": task_index})  # type: ignore[attr-defined]
     names = list(env.possible_agents)  # type: ignore[attr-defined]
+    if frames is not None:
+        frames.append(env.render())  # type: ignore[attr-defined]
     while env.agents:  # type: ignore[attr-defined]
         actions = {name: controller.act(a, observations[name]) for a, name in enumerate(names)}
         observations, _, _, _, infos = env.step(actions)  # type: ignore[attr-defined]
+        if frames is not None:
+            frames.append(env.render())  # type: ignore[attr-defined]
     info = infos[names[0]]
     return bool(info["success"]), int(info["episode_steps"])
 
@@ -159,6 +170,7 @@ def evaluate(
     progress: bool = True,
     workers: int = 1,
     diagnoses: list[EpisodeDiagnosis] | None = None,
+    video: str | None = None,
     **options: object,
 ) -> list[EpisodeRecord]:
     """Run every (objects, N) cell on the same tasks; N = 1 always runs (EI needs it).
@@ -168,10 +180,16 @@ def evaluate(
         (a :class:`ControllerSpec`).
     :param diagnoses: when given, every episode is traced and its diagnosis appended, in the
         order of the records (the records stay the same).
-    :raises ValueError: for ``workers < 1``.
+    :param video: a folder that gets one video per episode (:mod:`sb3_mavsn.video`; the records stay the same).
+    :raises ValueError: for ``workers < 1`` or a ``video`` folder that cannot be made.
     """
     if not is_int(workers) or workers < 1:
         raise ValueError(f"workers is {workers!r}; expected a positive integer")
+    if video is not None:
+        try:
+            os.makedirs(video, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f"video folder {video!r} cannot be made: {exc}") from None
     records = []
     counts = sorted({1, *agents})
     pool = None
@@ -181,16 +199,17 @@ def evaluate(
     try:
         for objects_set in objects:
             for n in counts:
-                env = _cell_env(env_id, n, objects_set, options)
+                env = _cell_env(env_id, n, objects_set, options, video)
                 indices = task_indices(env.num_tasks, episodes)
                 if pool is None:
-                    records += run_tasks(env, controller_factory(env.config), indices, seed, progress, diagnoses)
+                    factory = controller_factory(env.config)
+                    records += run_tasks(env, factory, indices, seed, progress, diagnoses, video)
                 else:  # a worker that dies raises BrokenProcessPool here instead of hanging
                     chunks = [[int(i) for i in c] for c in np.array_split(indices, workers) if len(c)]
                     traced = diagnoses is not None
                     jobs = [
                         pool.submit(
-                            _run_chunk, env_id, n, objects_set, options, controller_factory, chunk, seed, traced
+                            _run_chunk, env_id, n, objects_set, options, controller_factory, chunk, seed, traced, video
                         )
                         for chunk in chunks
                     ]
@@ -206,9 +225,10 @@ def evaluate(
     return records
 
 
-def _cell_env(env_id: str, n: int, objects_set: str, options: dict[str, object]) -> object:
-    """The test-split env of one (objects, N) cell."""
-    return sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options)
+def _cell_env(env_id: str, n: int, objects_set: str, options: dict[str, object], video: str | None = None) -> object:
+    """The test-split env of one (objects, N) cell (rendering frames when there is a ``video`` folder)."""
+    render = {"render_mode": "rgb_array"} if video is not None else {}
+    return sb3_mavsn.parallel_env(env_id, num_agents=n, split="test", objects=objects_set, **options, **render)
 
 
 def _run_chunk(
@@ -220,12 +240,14 @@ def _run_chunk(
     indices: list[int],
     seed: int,
     traced: bool,
+    video: str | None = None,
 ) -> tuple[list[EpisodeRecord], list[EpisodeDiagnosis]]:
     """One worker's share of a cell (see :func:`evaluate`), with the diagnoses when ``traced``."""
-    env = _cell_env(env_id, n, objects_set, options)
+    env = _cell_env(env_id, n, objects_set, options, video)
     diagnoses: list[EpisodeDiagnosis] = []
     try:
-        return run_tasks(env, factory(env.config), indices, seed, diagnoses=diagnoses if traced else None), diagnoses
+        traces = diagnoses if traced else None
+        return run_tasks(env, factory(env.config), indices, seed, diagnoses=traces, video=video), diagnoses
     finally:
         env.close()
 
@@ -237,10 +259,12 @@ def run_tasks(
     seed: int,
     progress: bool = False,
     diagnoses: list[EpisodeDiagnosis] | None = None,
+    video: str | None = None,
 ) -> list[EpisodeRecord]:
     """One episode per task index (seed ``seed + index``) of a ``MAVSNParallelEnv``, with its optimal steps.
 
     :param diagnoses: when given, the env traces every episode and each one's diagnosis is appended.
+    :param video: a folder that gets each episode's video (the env must render ``rgb_array`` frames).
     """
     config = env.config  # type: ignore[attr-defined]
     if diagnoses is not None:
@@ -249,7 +273,10 @@ def run_tasks(
     records = []
     for index in tqdm(indices, desc=f"{config.objects} N={n}", disable=not progress, leave=False):
         task = env.tasks[index]  # type: ignore[attr-defined]
-        success, steps = run_episode(env, controller, index, seed + index)
+        frames: list[np.ndarray] | None = [] if video is not None else None
+        success, steps = run_episode(env, controller, index, seed + index, frames)
+        if frames is not None:
+            write_video(os.path.join(video, episode_video_name(config.objects, n, index)), frames)  # type: ignore[arg-type]
         if diagnoses is not None:
             diagnoses.append(diagnose(env.trace))  # type: ignore[attr-defined]
         scene = load_scene(config.family, task.scene)
@@ -387,13 +414,17 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
     parser.add_argument("--episodes", type=int, default=50, help="tasks per (objects, N) cell")
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument(
-        "--workers", type=int, default=1, help="processes the tasks are split over (same results as 1)"
-    )
+    parser.add_argument("--workers", type=int, default=1, help="processes the tasks are split over (same results as 1)")
     parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options, e.g. sharing=central")
     parser.add_argument(
         "--diagnose", action="store_true", help="also classify why episodes fail: a table and diagnosis.json"
+    )
+    parser.add_argument(
+        "--video",
+        default=None,
+        metavar="DIR",
+        help="write one MP4 per episode there (top view above the agents' views)",
     )
     args = parser.parse_args(argv)
     if args.compare:
@@ -432,6 +463,7 @@ def main(argv: list[str] | None = None) -> int:
         args.seed,
         workers=args.workers,
         diagnoses=diagnoses,
+        video=args.video,
         **options,
     )
     summary = summarise(records, sorted(set(args.agents)))
@@ -442,6 +474,8 @@ def main(argv: list[str] | None = None) -> int:
         meta["deterministic"] = args.deterministic
     write_results(folder, records, summary, meta)
     print(f"\nwrote {os.path.join(folder, 'results.csv')} and results.json")
+    if args.video is not None:
+        print(f"wrote {len(records)} episode videos to {args.video}")
     if diagnoses is not None:
         print("\nWhy episodes fail\n\n" + cause_table(summarise_diagnoses(diagnoses)))
         write_diagnosis(folder, diagnoses, meta)

@@ -25,7 +25,7 @@ FACADE = "__init__"
 LAYERS: tuple[frozenset[str], ...] = tuple(
     frozenset(layer)
     for layer in (
-        {"checks", "atomic", "cli", "weights_io", "processes"},  # base utilities, free of domain knowledge
+        {"checks", "atomic", "cli", "weights_io", "processes", "video"},  # base utilities, free of domain knowledge
         {"world"},
         {"sim"},
         {"scenes"},
