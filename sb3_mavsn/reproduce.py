@@ -13,19 +13,25 @@ figures, ``(paper)``. ``--set KEY=VALUE`` options go on top of every row's optio
 ``max_steps=20`` for a quick run). Written atomically to ``--out`` (default
 ``runs/reproduce/<table>``): ``table.csv`` (one line per method, objects set, N and metric, ours
 and the paper's), ``table.json`` (what ``--json`` prints) and ``table.png`` (SR, SPL and EI
-against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note).
+against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note). Each row
+is also kept in ``rows/<slug>.json`` as soon as it is evaluated, with what it depends on (tasks,
+seed, options, the weights' SHA-256); a later run with the same settings reuses it, so a long
+table survives being stopped, and ``--rows SLUG ...`` evaluates only some rows (the others are
+reused when kept, else shown as missing).
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import hashlib
 import io
 import json
 import math
 import os
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import parse_options, run_cli
@@ -37,6 +43,10 @@ Cells = dict[str, dict[str, dict[str, float | None]]]
 """One method's figures: objects set -> N (as text) -> metric -> percent (``None``: undefined or missing)."""
 
 
+ROWS = "rows"
+"""The sub-folder of ``--out`` that keeps each evaluated row (``<slug>.json``), written as soon as the row is done."""
+
+
 def reproduce(
     entry: Table,
     agents: Sequence[int],
@@ -45,20 +55,39 @@ def reproduce(
     seed: int = 0,
     workers: int = 1,
     progress: bool = True,
+    folder: str | None = None,
+    only: Sequence[str] | None = None,
+    skipped: dict[str, str] | None = None,
     **overrides: object,
 ) -> dict[str, Cells]:
-    """Every row's cells in percent (all ``None`` for a row that cannot be evaluated).
+    """Every row's cells in percent (all ``None`` for a row that is not evaluated).
 
     Every row's controller is built first, with ``overrides``, so that bad options and weights
     that do not fit the suite fail before any episode runs.
 
-    :raises ValueError: for weights that do not fit the suite, or bad options.
+    :param folder: where each evaluated row is kept (``folder/rows/<slug>.json``, with what made
+        it: :func:`row_key`); a later call with the same key reuses it instead of evaluating again,
+        so a long table can be stopped and resumed, or built row by row.
+    :param only: evaluate only these rows (slugs); the others are reused from ``folder`` or left out.
+    :param skipped: when given, gets ``slug -> why`` for every row left without figures.
+    :raises ValueError: for weights that do not fit the suite, bad options or a slug of ``only``
+        that is not a row of the table.
     """
+    for slug in only or ():
+        if slug not in entry.rows:
+            raise ValueError(f"row {slug!r} is not in {entry.name}; expected some of {list(entry.rows)}")
     specs = {slug: method(slug).spec(entry.suite, overrides) for slug in entry.rows}
+    why = {} if skipped is None else skipped
     out: dict[str, Cells] = {}
     for slug, spec in specs.items():
-        if spec is None:
+        key = row_key(entry, slug, agents, objects, episodes, seed, overrides)
+        kept = _kept_row(folder, slug, key)
+        if spec is None or (kept is None and only is not None and slug not in only):
+            why[slug] = method(slug).missing(entry.suite) or "not evaluated in this run (not in --rows, none kept)"
             out[slug] = {o: {str(n): dict.fromkeys(METRICS) for n in agents} for o in objects}
+            continue
+        if kept is not None:
+            out[slug] = kept
             continue
         options = {**method(slug).options, **overrides}
         records = evaluate(
@@ -66,7 +95,49 @@ def reproduce(
         )
         summary = summarise(records, agents)
         out[slug] = {o: {str(n): {k: _percent(summary[o][n][k]) for k in METRICS} for n in agents} for o in objects}
+        if folder is not None:
+            os.makedirs(os.path.join(folder, ROWS), exist_ok=True)
+            body = json.dumps({"key": key, "cells": out[slug]}, indent=1, allow_nan=False).encode()
+            atomic_write_bytes(os.path.join(folder, ROWS, f"{slug}.json"), body)
     return out
+
+
+def row_key(
+    entry: Table,
+    slug: str,
+    agents: Sequence[int],
+    objects: Sequence[str],
+    episodes: int,
+    seed: int,
+    overrides: dict[str, object],
+) -> dict[str, object]:
+    """What one row's figures depend on: the table, tasks, seed, env options and the weights' SHA-256."""
+    row = method(slug)
+    weights = row.weights_for(entry.suite)
+    digest = None if weights is None else hashlib.sha256(Path(weights).read_bytes()).hexdigest()
+    options = {**row.options, **overrides}
+    return {
+        "table": entry.name,
+        "method": slug,
+        "agents": list(agents),
+        "objects": list(objects),
+        "episodes": episodes,
+        "seed": seed,
+        "options": json.loads(json.dumps(dict(sorted(options.items())), default=str)),
+        "weights_sha256": digest,
+    }
+
+
+def _kept_row(folder: str | None, slug: str, key: dict[str, object]) -> Cells | None:
+    """The row kept in ``folder`` when it was made with ``key``, else ``None``."""
+    if folder is None:
+        return None
+    path = os.path.join(folder, ROWS, f"{slug}.json")
+    try:
+        body = json.loads(Path(path).read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return body["cells"] if isinstance(body, dict) and body.get("key") == key else None
 
 
 def _percent(value: float) -> float | None:
@@ -74,8 +145,15 @@ def _percent(value: float) -> float | None:
     return None if math.isnan(value) else round(100 * value, 2)
 
 
-def format_table(entry: Table, cells: dict[str, Cells], agents: Sequence[int]) -> str:
-    """The paper's layout: per objects set, each row's figures and below it the paper's, then the notes."""
+def format_table(
+    entry: Table, cells: dict[str, Cells], agents: Sequence[int], skipped: dict[str, str] | None = None
+) -> str:
+    """The paper's layout: per objects set, each row's figures and below it the paper's, then the notes.
+
+    :param skipped: ``slug -> why`` of rows without figures (default: the rows the registry cannot build).
+    """
+    if skipped is None:
+        skipped = {s: why for s in cells if (why := method(s).missing(entry.suite)) is not None}
 
     def values(figures: dict[str, dict[str, float | None]] | None, missing: bool) -> str:
         if missing:
@@ -89,17 +167,11 @@ def format_table(entry: Table, cells: dict[str, Cells], agents: Sequence[int]) -
         for slug, by_objects in cells.items():
             row = method(slug)
             setting = f"{objects.capitalize()} objects"
-            lines.append(
-                f"| {setting} | {row.name} | {values(by_objects[objects], row.missing(entry.suite) is not None)} |"
-            )
+            lines.append(f"| {setting} | {row.name} | {values(by_objects[objects], slug in skipped)} |")
             paper = {str(n): entry.paper_cell(slug, objects, n) for n in agents}
             if None not in paper.values():
                 lines.append(f"| {setting} | {row.name} (paper) | {values(paper, False)} |")  # type: ignore[arg-type]
-    notes = [
-        f"- {method(s).name} ({s}): missing, {method(s).missing(entry.suite)}"
-        for s in cells
-        if method(s).missing(entry.suite)
-    ]
+    notes = [f"- {method(s).name} ({s}): missing, {why}" for s, why in skipped.items()]
     for slug in cells:
         row = method(slug)
         if row.weights_for(entry.suite) is not None and row.weights_setting:
@@ -189,6 +261,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", default=None, help="results folder (default runs/reproduce/<table>)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options on top of every row's")
+    parser.add_argument(
+        "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate only these rows; others are reused or missing"
+    )
     args = parser.parse_args(argv)
     entry = table(args.table)
     for n in args.agents:
@@ -200,7 +275,12 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError(f"--workers {args.workers} is out of range; expected 1..64")
     agents, objects = sorted(set(args.agents)), list(dict.fromkeys(args.objects))
     overrides = parse_options(args.set)
-    cells = reproduce(entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, **overrides)
+    folder = args.out or os.path.join("runs", "reproduce", entry.name)
+    skipped: dict[str, str] = {}
+    cells = reproduce(
+        entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, folder, args.rows, skipped,
+        **overrides,
+    )  # fmt: skip
     body = {"table": entry.name, "suite": entry.suite, "episodes": args.episodes, "seed": args.seed, "cells": cells}
     text = json.dumps(body, allow_nan=False)
     info = sys.stderr if args.json else sys.stdout
@@ -208,8 +288,7 @@ def main(argv: list[str] | None = None) -> int:
         print(text)
     else:
         print(f"{entry.caption}: {SUITES[entry.suite]}, {args.episodes} test tasks per cell, seed {args.seed}, in %")
-        print(format_table(entry, cells, agents))
-    folder = args.out or os.path.join("runs", "reproduce", entry.name)
+        print(format_table(entry, cells, agents, skipped))
     os.makedirs(folder, exist_ok=True)
     atomic_write_bytes(os.path.join(folder, "table.json"), text.encode())
     atomic_write_bytes(os.path.join(folder, "table.csv"), csv_bytes(entry, cells))

@@ -128,7 +128,7 @@ def test_reproduce_prints_the_table_and_writes_csv_json_and_figure(
     missing = [line for line in out.splitlines() if "| missing | missing |" in line]
     assert len(missing) == 3  # w/o SemMap., w/o SP., w/o HieDec.: no weights
     assert "trained with segmentation=oracle, codec=raw; evaluated with segmentation=learned, codec=autoencoder" in out
-    assert {p.name for p in tmp_path.iterdir()} == {"table.csv", "table.json", "table.png"}
+    assert {p.name for p in tmp_path.iterdir()} == {"table.csv", "table.json", "table.png", "rows"}
     assert (tmp_path / "table.png").read_bytes().startswith(b"\x89PNG")
     with open(tmp_path / "table.csv") as fh:
         rows = list(csv.DictReader(fh))
@@ -171,3 +171,39 @@ def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pyte
     assert run_cli(main, argv) == 2
     err = capsys.readouterr().err.strip()
     assert named in err and "\n" not in err
+
+
+def test_rows_are_kept_and_reused_only_for_the_same_settings(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sb3_mavsn.reproduce as reproduce_module
+
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
+    first = capsys.readouterr().out
+    kept = json.loads((tmp_path / "rows" / "ours.json").read_text())
+    assert kept["key"]["method"] == "ours" and kept["key"]["episodes"] == 1 and len(kept["key"]["weights_sha256"]) == 64
+    calls: list[str] = []
+    real = reproduce_module.evaluate
+    monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
+    assert calls == [] and capsys.readouterr().out == first  # every evaluated row reused
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1"]) == 0
+    assert calls == ["MAVSN-v0"]  # another seed: evaluated again
+
+
+def test_only_the_named_rows_are_evaluated(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sb3_mavsn.reproduce as reproduce_module
+
+    evaluated: list[str] = []
+    real = reproduce_module.evaluate
+    monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: evaluated.append(a[1]) or real(*a, **k))
+    assert run_cli(main, ["table1", *TINY, "--out", str(tmp_path), "--rows", "frontier"]) == 0
+    out = capsys.readouterr().out
+    assert len(evaluated) == 1 and [p.name for p in (tmp_path / "rows").iterdir()] == ["frontier.json"]
+    assert "| Known objects | Frontier | missing" not in out
+    assert "| Known objects | Random sub-goal | missing | missing" in out
+    assert "Random sub-goal (random-subgoal): missing, not evaluated in this run" in out
+    assert run_cli(main, ["table1", *TINY, "--rows", "frontierx"]) == 2
+    assert "row 'frontierx' is not in table1; expected some of ['random'" in capsys.readouterr().err

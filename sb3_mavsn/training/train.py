@@ -60,6 +60,13 @@ HELD_OUT = 100
 RUN_RECORD = "run.json"
 """The run folder's record of what was trained how (see :func:`train`)."""
 PAPER_HYPERPARAMETERS = {"learning_rate": 1e-4, "gamma": 0.99}
+QUICKSTART_ARGUMENTS = (
+    "--method", "ours", "--imitate-decisions", "3000", "--imitate-rounds", "2", "--out", "runs/quickstart",
+)  # fmt: skip
+"""What ``python -m sb3_mavsn.train`` without arguments runs: the ``ours`` recipe cut to two DAgger
+rounds of 3,000 decisions in the paper's setting, then the final table beside the random controller."""
+REFERENCE_CONTROLLER = "random"
+"""The controller the final table compares the trained model with, on the same tasks."""
 _ZOO_ONLY_KEYS = {
     "n_timesteps",
     "n_envs",
@@ -313,13 +320,19 @@ def final_evaluation(
     options: dict[str, Any],
     folder: str,
 ) -> str:
-    """The test-task table (known objects, ``num_agents`` agents) of a model; results files go to ``folder``."""
-    from sb3_mavsn.controllers import PolicyController
-    from sb3_mavsn.evaluate import evaluate, markdown_table, summarise, write_results
+    """The test-task table (known objects, ``num_agents`` agents) of a model beside the random
+    controller (:data:`REFERENCE_CONTROLLER`: random sub-goals, or random primitive actions) on the
+    same tasks; the model's results files go to ``folder``."""
+    from sb3_mavsn.controllers import PolicyController, make_controller
+    from sb3_mavsn.evaluate import comparison_table, evaluate, summarise, write_results
 
     controller = PolicyController(model)
     records = evaluate(env_id, lambda config: controller, [num_agents], ("known",), episodes, seed, **options)
     summary = summarise(records, [num_agents])
+    reference = evaluate(
+        env_id, lambda config: make_controller(REFERENCE_CONTROLLER, config), [num_agents], ("known",), episodes,
+        seed, **options,
+    )  # fmt: skip
     meta = {
         "env": env_id,
         "method": method,
@@ -328,7 +341,7 @@ def final_evaluation(
         "options": options,
     }
     write_results(folder, records, summary, meta)
-    return markdown_table(summary, method)
+    return comparison_table([(method, summary), (REFERENCE_CONTROLLER, summarise(reference, [num_agents]))])
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -372,6 +385,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    argv = argv or list(QUICKSTART_ARGUMENTS)
     parser = build_parser()
     args = parser.parse_args(argv)
     hyperparameters, options = None, parse_options(args.set)
