@@ -3,7 +3,11 @@
 Example::
 
     python -m sb3_mavsn.train --algo ppo --env MAVSN-v0 --agents 3 --timesteps 200000 --out runs/ppo
-    python -m sb3_mavsn.train          # the short default run: 15,000 decisions, then a test table
+    python -m sb3_mavsn.train --method ours --env MAVSN-Apartments-v0   # a method of sb3_mavsn.methods
+    python -m sb3_mavsn.train          # the quick start (QUICKSTART_ARGUMENTS), then a test table
+
+``--method NAME`` puts the one recipe of every learned method (:data:`sb3_mavsn.methods.RECIPE_ARGUMENTS`)
+before the command's own flags, which win, and trains with the method's env options and policy class.
 
 Every agent of every env copy is one slot of an SB3 VecEnv sharing one policy: the YAML's
 ``policy`` (a dotted path, e.g. ``sb3_mavsn.policies.SpatialMAVSNPolicy``), else
