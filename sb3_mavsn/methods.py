@@ -54,6 +54,13 @@ equal). Without PPO steps only ``gamma`` matters: it discounts the value targets
 POLICY_MODULE = "sb3_mavsn.policies"
 
 
+def shipped_weights(slug: str, suite: str) -> str:
+    """Where the package keeps a method's weights for ``suite`` (relative to the package): a
+    folder per method and suite holding the policy file and its model card, as
+    ``python -m sb3_mavsn.training.shipping --out`` writes them."""
+    return f"policies/weights/{slug}-{check_suite(suite)}/{PRETRAINED_MODEL.name}"
+
+
 @dataclass(frozen=True)
 class Method:
     """One method of the paper (or an extra reference row) as this project builds it.

@@ -110,15 +110,22 @@ def hyperparameters(model: BaseAlgorithm) -> dict[str, str]:
 
 
 def model_card(
-    model: BaseAlgorithm, record: dict[str, Any], source: str, size_before: int, size_after: int, notes: str | None
+    model: BaseAlgorithm,
+    record: dict[str, Any],
+    source: str,
+    size_before: int,
+    size_after: int,
+    notes: str | None,
+    target: str = str(PRETRAINED_MODEL),
 ) -> str:
-    """``MODEL_CARD.md``: what the shipped file is, how it was trained, its settings and optional results."""
+    """``MODEL_CARD.md``: what the shipped file ``target`` is, how it was trained, its settings and optional results."""
     algo = type(model).__name__
     policy = type(model.policy).__name__
     options = ", ".join(f"`{k}={json.dumps(v)}`" for k, v in record["options"].items()) or "none (registered defaults)"
     wall = record["wall_time_s"]
     slots = record["agents"] * record["n_envs"]
     rows = [
+        *([("method", f"`{record['method']}` (`sb3_mavsn.methods`)")] if record.get("method") else []),
         ("algorithm", algo),
         ("environment", f"`{record['env']}`"),
         ("agents", f"{record['agents']} (x {record['n_envs']} env copies = {slots} policy slots)"),
@@ -133,11 +140,10 @@ def model_card(
     lines = [
         f"# Shipped {algo} policy: model card",
         "",
-        f"`{PRETRAINED_MODEL.name}` is the policy of a Stable-Baselines3 {algo} model: one `{policy}` shared",
+        f"`{Path(target).name}` is the policy of a Stable-Baselines3 {algo} model: one `{policy}` shared",
         "by every agent, saved without pickle (weights and JSON metadata, `sb3_mavsn.safe_load`) by",
         "`python -m sb3_mavsn.training.shipping`; the optimizer state is not shipped. Load it with",
-        f'`python -m sb3_mavsn.evaluate --model {PRETRAINED}`, `sb3_mavsn.models.load_model("{PRETRAINED}")`',
-        f'or `PolicyController("{PRETRAINED}")`.',
+        *_loading(target),
         "",
         "## Training",
         "",
@@ -178,6 +184,19 @@ def model_card(
     return "\n".join(lines) + "\n"
 
 
+def _loading(target: str) -> list[str]:
+    """The card's lines on how to load ``target``: by name for the package's pretrained policy, else by path."""
+    if Path(target).resolve() == PRETRAINED_MODEL:
+        return [
+            f'`python -m sb3_mavsn.evaluate --model {PRETRAINED}`, `sb3_mavsn.models.load_model("{PRETRAINED}")`',
+            f'or `PolicyController("{PRETRAINED}")`.',
+        ]
+    package = PRETRAINED_MODEL.parents[2]  # sb3_mavsn/
+    inside = Path(target).resolve().is_relative_to(package)
+    shown = os.path.relpath(Path(target).resolve(), package.parent) if inside else target
+    return [f"`python -m sb3_mavsn.evaluate --model {shown}` or `sb3_mavsn.models.load_model(path)`."]
+
+
 def ship(
     model_path: str,
     out: str = str(PRETRAINED_MODEL.parent),
@@ -206,7 +225,7 @@ def ship(
     target, card = os.path.join(out, PRETRAINED_MODEL.name), os.path.join(out, CARD)
     size_before = os.path.getsize(model_path)
     atomic_write_bytes(target, data)
-    atomic_write_bytes(card, model_card(model, record, model_path, size_before, len(data), notes).encode())
+    atomic_write_bytes(card, model_card(model, record, model_path, size_before, len(data), notes, target).encode())
     return {"model": target, "card": card, "size_before": size_before, "size_after": len(data)}
 
 

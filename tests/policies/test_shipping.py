@@ -11,7 +11,7 @@ import torch
 from stable_baselines3 import PPO
 
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.models import load_model
+from sb3_mavsn.models import PRETRAINED_MODEL, load_model
 from sb3_mavsn.testing import sample_observations
 from sb3_mavsn.training.config import TrainConfig
 from sb3_mavsn.training.shipping import CARD, main, model_card, ship
@@ -98,3 +98,13 @@ def test_model_card_names_the_policy_class_and_lists_imitation_rounds(run: Path)
     card = model_card(model, record, "x.zip", 2, 1, None)
     assert "one `MAVSNPolicy` shared\nby every agent" in card
     assert "| 0 | 24,180 | 0.117 | 1.200 | 0.964 |" in card and "| 1 | 48,300 | 0.500 | 1.100 | 0.800 |" in card
+
+
+def test_a_card_beside_other_weights_loads_them_by_path_and_names_the_method(run: Path) -> None:
+    model = PPO.load(run / "model.zip", device="cpu")
+    record = {**json.loads((run / "run.json").read_text()), "method": "central"}
+    inside = PRETRAINED_MODEL.parent / "central-rooms" / PRETRAINED_MODEL.name
+    card = model_card(model, record, "x.zip", 2, 1, None, str(inside))
+    assert "--model sb3_mavsn/policies/weights/central-rooms/pretrained_ppo.pt" in card
+    assert "--model pretrained" not in card and "| method | `central` (`sb3_mavsn.methods`) |" in card
+    assert "--model pretrained" in model_card(model, record, "x.zip", 2, 1, None)
