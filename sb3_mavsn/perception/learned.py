@@ -44,11 +44,18 @@ class LearnedSegmenter(Segmenter):
     def from_file(cls, path: str | Path | None = None) -> LearnedSegmenter:
         """Load weights from ``path`` (default: the shipped :data:`DEFAULT_WEIGHTS`, loaded once per process).
 
-        :raises ValueError: if the file is missing, corrupted or of another format.
+        :raises ValueError: if the file is missing, corrupted, of another format, or saved without
+            the catalog digest its labels follow (older weights: their labels cannot be checked).
         """
         if path is None:
             return _default_segmenter()
-        return cls(*load_weights(path))
+        net, meta = load_weights(path)
+        if "catalog_digest" not in meta:
+            raise ValueError(
+                f"segmenter weights {str(path)!r} carry no catalog_digest, so their labels cannot be checked "
+                f"against this package's catalog {CATALOG_DIGEST} (retrain: python -m sb3_mavsn.perception train)"
+            )
+        return cls(net, meta)
 
     def segment(self, view: View) -> np.ndarray:
         """Labels ``(H, W)`` int16 of one view.

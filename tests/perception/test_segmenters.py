@@ -182,3 +182,13 @@ def test_views_without_a_horizon_and_mismatched_training_features_are_refused(vi
     data = gather_graphs(2, "train", seed=0, resolution=32, upright=False)
     with pytest.raises(ValueError, match="upright"):
         train_regionnet(data, NetConfig(NUM_LABELS, hidden=8, upright=True), epochs=1, progress=False)
+
+
+def test_weights_without_a_catalog_digest_are_refused_in_one_line(tmp_path) -> None:
+    older = tmp_path / "no_digest.pt"
+    payload = torch.load(DEFAULT_WEIGHTS, weights_only=True)
+    del payload["meta"]["catalog_digest"]
+    torch.save(payload, older)
+    with pytest.raises(ValueError, match="carry no catalog_digest") as error:
+        LearnedSegmenter.from_file(older)
+    assert CATALOG_DIGEST in str(error.value) and "\n" not in str(error.value)
