@@ -212,8 +212,6 @@ METHODS: dict[str, Method] = {
             "Ours w/o SemMap.",
             {**PAPER_SETTING, "observation": "rgb"},
             **_DENSE_POLICY,
-            gap="the env has no option that removes the semantic map: with observation='rgb' the policy sees RGB, "
-            "but the BFS low level still plans on the agent's semantic map",
         ),
         Method("ours-no-sp", "Ours w/o SP.", {**PAPER_SETTING, "prior": False}, **_MAP_POLICY),
         Method("ours-no-hiedec", "Ours w/o HieDec.", {**PAPER_SETTING, "action_mode": "primitive"}, **_DENSE_POLICY),

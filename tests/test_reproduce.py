@@ -60,7 +60,7 @@ def test_the_shipped_policy_is_ours_on_rooms_only_and_says_how_it_was_trained() 
     assert ours.weights_for("apartments") is None and "no shipped apartments weights" in ours.missing("apartments")
     assert ours.weights_setting == {"segmentation": "oracle", "codec": "raw"}
     assert [m.slug for m in METHODS.values() if any(m.weights.values())] == ["ours"]
-    for slug in ("rgb-rl", "rgb-sp-rl", "cordial-sync", "ours-no-semmap"):
+    for slug in ("rgb-rl", "rgb-sp-rl", "cordial-sync"):
         assert method(slug).missing("rooms").startswith("not buildable yet"), slug
 
 

@@ -33,7 +33,7 @@ class ObservationBuilder:
 
     def __init__(self, config: EnvConfig) -> None:
         self.config = config
-        self.space = observation_space(config.observation, config.grid, config.resolution)
+        self.space = observation_space(config.observation, config.grid, config.resolution, config.action_mode)
         self._poses = config.poses
 
     def build(self, sim: Simulator, knowledge: Sequence[AgentKnowledge], names: Sequence[str]) -> dict[str, dict]:
@@ -48,13 +48,15 @@ class ObservationBuilder:
         for a, name in enumerate(names):
             know = knowledge[a]
             common = {"last_action": _one_hot_action(know.last_action), "targets": _remaining_targets(sim, know)}
+            pose = sim.poses[a]
+            x, z = sim.position(a)
             if cfg.observation == "rgb":
                 rgb = sim.view(a, rgb=True).rgb
                 out[name] = {"rgb": np.ascontiguousarray(rgb.transpose(2, 0, 1)), **common}
+                if "pose" in self.space.spaces:
+                    out[name]["pose"] = self._poses.encode(x, z, pose.yaw, pose.horizon)
                 continue
             fused = central if central is not None else know.fused if cfg.sharing == "comm" else know.own
-            pose = sim.poses[a]
-            x, z = sim.position(a)
             cam_h = sim.scene.camera_height
             keys = know.keys.compute(fused, know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
             pooled = np.concatenate([fused.pooled(_POOL_BLOCK), max_pool(keys, _POOL_BLOCK)], axis=0)

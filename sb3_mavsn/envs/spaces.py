@@ -119,21 +119,23 @@ class SubgoalGrid:
         return min(int((pose[0] + 1) / 2 * g), g - 1), min(int((pose[1] + 1) / 2 * g), g - 1)
 
 
-def observation_space(observation: str, grid: int, resolution: int) -> spaces.Dict:
-    """The per-agent observation space of ``observation="map"`` or ``"rgb"``."""
+def observation_space(observation: str, grid: int, resolution: int, action_mode: str = "subgoal") -> spaces.Dict:
+    """The per-agent observation space of ``observation="map"`` or ``"rgb"``.
+
+    ``rgb`` observations carry the pose too when the actions are sub-goals: a sub-goal is a cell
+    of the scene's grid, which an agent cannot choose without knowing where it is (the paper's
+    "w/o SemMap." ablation). With primitive actions they are the RGB baselines' image, last
+    action and targets only.
+    """
     common = {
         "last_action": spaces.Box(0.0, 1.0, (NUM_ACTIONS,), np.float32),
         "targets": spaces.Box(0.0, 1.0, (NUM_CATEGORIES,), np.float32),
     }
+    pose = {"pose": spaces.Box(-1.0, 1.0, (POSE_FEATURES,), np.float32)}
     if observation == "rgb":
-        return spaces.Dict({"rgb": spaces.Box(0, 255, (3, resolution, resolution), np.uint8), **common})
-    return spaces.Dict(
-        {
-            "map": spaces.Box(0, MAP_CAP, (NUM_MAP_CHANNELS, grid, grid), np.uint8),
-            "pose": spaces.Box(-1.0, 1.0, (POSE_FEATURES,), np.float32),
-            **common,
-        }
-    )
+        image = {"rgb": spaces.Box(0, 255, (3, resolution, resolution), np.uint8)}
+        return spaces.Dict({**image, **(pose if action_mode == "subgoal" else {}), **common})
+    return spaces.Dict({"map": spaces.Box(0, MAP_CAP, (NUM_MAP_CHANNELS, grid, grid), np.uint8), **pose, **common})
 
 
 def action_space(action_mode: str, grid: int) -> spaces.Discrete:

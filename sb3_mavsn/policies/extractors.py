@@ -74,14 +74,16 @@ class MapFeaturesExtractor(BaseFeaturesExtractor):
 
 
 class RGBFeaturesExtractor(BaseFeaturesExtractor):
-    """CNN over ``rgb`` with ``last_action`` and ``targets`` embeddings."""
+    """CNN over ``rgb`` with ``last_action`` and ``targets`` embeddings (and ``pose``, when the
+    observations carry it: sub-goal actions)."""
 
     def __init__(self, observation_space: gymnasium.spaces.Dict, image_features: int = 256, embed: int = 64) -> None:
         spaces = observation_space.spaces
         missing = {"rgb", "last_action", "targets"} - set(spaces)
         if missing:
             raise ValueError(f"observation space lacks {sorted(missing)}; RGBFeaturesExtractor needs observation='rgb'")
-        super().__init__(observation_space, features_dim=image_features + 2 * embed)
+        has_pose = "pose" in spaces
+        super().__init__(observation_space, features_dim=image_features + (3 if has_pose else 2) * embed)
         channels = spaces["rgb"].shape[0]
         self.cnn = nn.Sequential(
             nn.Conv2d(channels, 32, 8, stride=4),
@@ -97,17 +99,18 @@ class RGBFeaturesExtractor(BaseFeaturesExtractor):
         self.project = linear_relu(flat, image_features)
         self.action = linear_relu(spaces["last_action"].shape[0], embed)
         self.targets = linear_relu(spaces["targets"].shape[0], embed)
+        self.pose = linear_relu(spaces["pose"].shape[0], embed) if has_pose else None
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         image = observations["rgb"].float() / 255.0
-        return torch.cat(
-            [
-                self.project(self.cnn(image)),
-                self.action(observations["last_action"]),
-                self.targets(observations["targets"]),
-            ],
-            dim=1,
-        )
+        parts = [
+            self.project(self.cnn(image)),
+            self.action(observations["last_action"]),
+            self.targets(observations["targets"]),
+        ]
+        if self.pose is not None:
+            parts.append(self.pose(observations["pose"]))
+        return torch.cat(parts, dim=1)
 
 
 def make_extractor_class(observation_space: gymnasium.spaces.Dict) -> type[BaseFeaturesExtractor]:

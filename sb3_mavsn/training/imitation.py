@@ -84,16 +84,13 @@ def collect_demonstrations(
     Task ``k`` of the run is drawn from a generator seeded with ``seed`` and played with seed
     ``seed + k``, so the same arguments give the same demonstrations.
 
-    :raises ValueError: for an unknown env or option, ``decisions < 1``, a noise outside 0..1,
-        or an env without map observations.
+    :raises ValueError: for an unknown env or option, ``decisions < 1`` or a noise outside 0..1.
     """
     if not is_int(decisions) or decisions < 1:
         raise ValueError(f"decisions is {decisions!r}; expected a positive integer")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise is {noise!r}; expected a fraction in 0..1")
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-    if env.config.observation != "map":
-        raise ValueError(f"imitation needs observation='map'; got {env.config.observation!r}")
     actor = PolicyController(student) if student is not None else None
     choices = np.arange(env.action_space(env.possible_agents[0]).n)
     if env.config.action_mode == "primitive":

@@ -628,3 +628,16 @@ def test_a_zero_dimensional_array_action_is_accepted() -> None:
     assert env.action_space("agent_0").contains(action)
     _, _, _, _, infos = env.step({"agent_0": action})
     assert infos["agent_0"]["pose"].yaw == (env.task.starts[0].yaw + 90) % 360
+
+
+def test_rgb_observations_carry_the_pose_with_subgoal_actions_only() -> None:
+    """A sub-goal is a grid cell: an RGB sub-goal policy (the paper's w/o SemMap.) needs to know where it is."""
+    env = make(2, observation="rgb", resolution=32)
+    assert set(env.observation_space("agent_0").spaces) == {"rgb", "pose", "last_action", "targets"}
+    obs, _ = env.reset(seed=3)
+    mapped = make(2, resolution=32)
+    expected, _ = mapped.reset(seed=3)
+    assert all(np.array_equal(obs[a]["pose"], expected[a]["pose"]) for a in env.possible_agents)
+    assert env.observation_space("agent_0").contains(obs["agent_0"])
+    primitive = make(2, observation="rgb", resolution=32, action_mode="primitive")
+    assert "pose" not in primitive.observation_space("agent_0").spaces

@@ -93,7 +93,6 @@ def test_dagger_rounds_add_data_and_imitation_only_training_records_them(tmp_pat
     [
         ({"decisions": 0}, "decisions is 0"),
         ({"decisions": 5, "noise": 1.5}, "noise is 1.5"),
-        ({"decisions": 5, "observation": "rgb"}, "needs observation=.map.; got .rgb."),
     ],
 )
 def test_bad_input_names_the_value(kwargs: dict, named: str) -> None:
