@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 
 
 def run_cli(main: Callable[[list[str] | None], int], argv: list[str] | None = None) -> int:
@@ -31,3 +31,8 @@ def parse_options(pairs: Sequence[str]) -> dict[str, object]:
         except json.JSONDecodeError:
             options[key] = raw
     return options
+
+
+def format_options(options: Mapping[str, object]) -> list[str]:
+    """Env options as ``KEY=VALUE`` words that :func:`parse_options` reads back (JSON for non-text values)."""
+    return [f"{key}={value if isinstance(value, str) else json.dumps(value)}" for key, value in options.items()]

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
+from sb3_mavsn.cli import format_options
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.evaluate import ControllerSpec, check_model_fits
 from sb3_mavsn.models import PRETRAINED_MODEL
@@ -96,9 +97,11 @@ class Method:
         return str(self.options.get("action_mode", "subgoal"))
 
     def weights_for(self, suite: str) -> str | None:
-        """The shipped weights' path for ``suite``, ``None`` when not shipped (a controller needs none)."""
-        check_suite(suite)
-        relative = self.weights.get(suite)
+        """The shipped weights' path for ``suite``: ``weights`` names it, else the package's folder for
+        the method (:func:`shipped_weights`) when it holds them; ``None`` when not shipped."""
+        relative = self.weights.get(check_suite(suite))
+        if relative is None and self.policy is not None and (PACKAGE / shipped_weights(self.slug, suite)).is_file():
+            relative = shipped_weights(self.slug, suite)
         return None if relative is None else str(PACKAGE / relative)
 
     def missing(self, suite: str) -> str | None:
@@ -131,6 +134,11 @@ class Method:
             raise ValueError(f"{self.slug}: its {suite} weights {path!r} do not fit {env_id}: {exc}") from None
         return spec
 
+    def set_flags(self) -> str:
+        """The method's env options as the commands' ``--set`` flags (empty without options)."""
+        words = format_options(self.options)
+        return " --set " + " ".join(words) if words else ""
+
     @property
     def trainable(self) -> bool:
         """Whether ``python -m sb3_mavsn.train --method`` can train it (a learned method the project can build)."""
@@ -158,7 +166,7 @@ class Method:
         if self.controller is not None:
             return (
                 f"method {self.slug!r} is the {self.controller!r} controller and learns nothing; "
-                f"evaluate it with python -m sb3_mavsn.evaluate --controller {self.controller}"
+                f"evaluate it with python -m sb3_mavsn.evaluate --controller {self.controller}{self.set_flags()}"
             )
         if self.gap is not None:
             return f"method {self.slug!r} cannot be trained yet: {self.gap}"

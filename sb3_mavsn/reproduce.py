@@ -15,28 +15,34 @@ figures, ``(paper)``. ``--set KEY=VALUE`` options go on top of every row's optio
 and the paper's), ``table.json`` (what ``--json`` prints) and ``table.png`` (SR, SPL and EI
 against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note). Each row
 is also kept in ``rows/<slug>.json`` as soon as it is evaluated, with what it depends on (tasks,
-seed, options, the weights' SHA-256); a later run with the same settings reuses it, so a long
-table survives being stopped, and ``--rows SLUG ...`` evaluates only some rows (the others are
-reused when kept, else shown as missing).
+seed, options, the package version, the SHA-256 of the row's weights and of the shipped
+segmenter and codec); a later run with the same settings reuses it (one line on stderr says so),
+so a long table survives being stopped. ``--rows SLUG ...`` evaluates those rows afresh and
+reuses the others when kept (else shows them as missing); ``--fresh`` reuses nothing. The key
+does not see code changes within a version: use ``--fresh`` after changing the package.
 """
 
 from __future__ import annotations
 
 import argparse
 import csv
+import functools
 import hashlib
 import io
 import json
 import math
 import os
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
+import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import parse_options, run_cli
+from sb3_mavsn.comm.autoencoder import DEFAULT_WEIGHTS as CODEC_WEIGHTS
 from sb3_mavsn.evaluate import evaluate, summarise, table_header
 from sb3_mavsn.methods import SUITES, TABLES, Table, method, table
+from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS as SEGMENTER_WEIGHTS
 
 METRICS = ("SR", "SPL", "EI")
 Cells = dict[str, dict[str, dict[str, float | None]]]
@@ -58,6 +64,8 @@ def reproduce(
     folder: str | None = None,
     only: Sequence[str] | None = None,
     skipped: dict[str, str] | None = None,
+    fresh: bool = False,
+    log: Callable[[str], None] | None = None,
     **overrides: object,
 ) -> dict[str, Cells]:
     """Every row's cells in percent (all ``None`` for a row that is not evaluated).
@@ -68,8 +76,10 @@ def reproduce(
     :param folder: where each evaluated row is kept (``folder/rows/<slug>.json``, with what made
         it: :func:`row_key`); a later call with the same key reuses it instead of evaluating again,
         so a long table can be stopped and resumed, or built row by row.
-    :param only: evaluate only these rows (slugs); the others are reused from ``folder`` or left out.
+    :param only: evaluate these rows (slugs) afresh; the others are reused from ``folder`` or left out.
     :param skipped: when given, gets ``slug -> why`` for every row left without figures.
+    :param fresh: evaluate every row, reusing none.
+    :param log: called with one line per reused row.
     :raises ValueError: for weights that do not fit the suite, bad options or a slug of ``only``
         that is not a row of the table.
     """
@@ -81,13 +91,17 @@ def reproduce(
     out: dict[str, Cells] = {}
     for slug, spec in specs.items():
         key = row_key(entry, slug, agents, objects, episodes, seed, overrides)
-        kept = _kept_row(folder, slug, key)
-        if spec is None or (kept is None and only is not None and slug not in only):
-            why[slug] = method(slug).missing(entry.suite) or "not evaluated in this run (not in --rows, none kept)"
+        named = only is not None and slug in only
+        kept = None if fresh or named else _kept_row(folder, slug, key)
+        if spec is None or (kept is None and only is not None and not named):
+            reason = "not evaluated in this run (not in --rows, and no row kept with these settings)"
+            why[slug] = method(slug).missing(entry.suite) or reason
             out[slug] = {o: {str(n): dict.fromkeys(METRICS) for n in agents} for o in objects}
             continue
         if kept is not None:
             out[slug] = kept
+            if log is not None:
+                log(f"reused {os.path.join(folder, ROWS, slug + '.json')} (same settings; --fresh evaluates again)")  # type: ignore[arg-type]
             continue
         options = {**method(slug).options, **overrides}
         records = evaluate(
@@ -111,21 +125,29 @@ def row_key(
     seed: int,
     overrides: dict[str, object],
 ) -> dict[str, object]:
-    """What one row's figures depend on: the table, tasks, seed, env options and the weights' SHA-256."""
+    """What one row's figures depend on: the table, tasks, seed, env options, the package version
+    and the SHA-256 of the row's weights and of the shipped segmenter and map codec. (Code changes
+    within a version are not seen: evaluate again with ``--fresh`` after changing the package.)"""
     row = method(slug)
     weights = row.weights_for(entry.suite)
-    digest = None if weights is None else hashlib.sha256(Path(weights).read_bytes()).hexdigest()
     options = {**row.options, **overrides}
     return {
         "table": entry.name,
         "method": slug,
-        "agents": list(agents),
+        "agents": [int(n) for n in agents],
         "objects": list(objects),
-        "episodes": episodes,
-        "seed": seed,
+        "episodes": int(episodes),
+        "seed": int(seed),
         "options": json.loads(json.dumps(dict(sorted(options.items())), default=str)),
-        "weights_sha256": digest,
+        "version": sb3_mavsn.__version__,
+        "weights_sha256": None if weights is None else _sha256(weights),
+        "networks_sha256": {"segmenter": _sha256(SEGMENTER_WEIGHTS), "codec": _sha256(CODEC_WEIGHTS)},
     }
+
+
+@functools.lru_cache(maxsize=32)
+def _sha256(path: str | Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
 def _kept_row(folder: str | None, slug: str, key: dict[str, object]) -> Cells | None:
@@ -262,8 +284,9 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options on top of every row's")
     parser.add_argument(
-        "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate only these rows; others are reused or missing"
+        "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate these rows afresh; others reused or missing"
     )
+    parser.add_argument("--fresh", action="store_true", help="evaluate every row, reusing none kept in --out/rows")
     args = parser.parse_args(argv)
     entry = table(args.table)
     for n in args.agents:
@@ -279,7 +302,7 @@ def main(argv: list[str] | None = None) -> int:
     skipped: dict[str, str] = {}
     cells = reproduce(
         entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, folder, args.rows, skipped,
-        **overrides,
+        args.fresh, functools.partial(print, file=sys.stderr), **overrides,
     )  # fmt: skip
     body = {"table": entry.name, "suite": entry.suite, "episodes": args.episodes, "seed": args.seed, "cells": cells}
     text = json.dumps(body, allow_nan=False)

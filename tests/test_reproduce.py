@@ -182,13 +182,23 @@ def test_rows_are_kept_and_reused_only_for_the_same_settings(
     first = capsys.readouterr().out
     kept = json.loads((tmp_path / "rows" / "ours.json").read_text())
     assert kept["key"]["method"] == "ours" and kept["key"]["episodes"] == 1 and len(kept["key"]["weights_sha256"]) == 64
+    assert kept["key"]["version"] == sb3_mavsn.__version__ and set(kept["key"]["networks_sha256"]) == {
+        "segmenter",
+        "codec",
+    }
     calls: list[str] = []
     real = reproduce_module.evaluate
     monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
-    assert calls == [] and capsys.readouterr().out == first  # every evaluated row reused
+    captured = capsys.readouterr()
+    assert calls == [] and captured.out == first  # every evaluated row reused, and said so
+    assert f"reused {tmp_path / 'rows' / 'ours.json'} (same settings" in captured.err
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1"]) == 0
     assert calls == ["MAVSN-v0"]  # another seed: evaluated again
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1", "--fresh"]) == 0
+    assert calls == ["MAVSN-v0"] * 2  # --fresh: evaluated again
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1", "--rows", "ours"]) == 0
+    assert calls == ["MAVSN-v0"] * 3  # a row named by --rows is evaluated afresh
 
 
 def test_only_the_named_rows_are_evaluated(

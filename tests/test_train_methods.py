@@ -125,3 +125,24 @@ def test_teacher_action_needs_a_reset_and_a_known_agent() -> None:
     env = sb3_mavsn.parallel_env("MAVSN-v0", 1, action_mode="primitive")
     with pytest.raises(ValueError, match=r"teacher_action\('agent_0'\): expected one of \['agent_0'\] after reset"):
         env.teacher_action("agent_0")
+
+
+def test_primitive_demonstrations_keep_the_teachers_done_and_the_clone_never_learns_a_random_one() -> None:
+    """Done ends the episode only when every agent says it: the primitive clone must learn it
+    where the teacher says it (every target found), and nowhere else (the noise never draws it)."""
+    from sb3_mavsn.policies import MAVSNPolicy
+    from sb3_mavsn.training.imitation import clone
+
+    options = {"action_mode": "primitive", "max_steps": 300}
+    data = collect_demonstrations("MAVSN-v0", 1, 300, seed=4, noise=0.1, **options)
+    done = data.actions == Action.DONE
+    assert done.any() and Action.DONE not in data.noisy  # type: ignore[operator]
+    assert (~data.observations["targets"].any(axis=1) == done).all()  # Done exactly when nothing is left
+    vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **options)
+    policy = PPO(MAVSNPolicy, vec, n_steps=8, batch_size=8, seed=0).policy
+    clone(policy, data, epochs=30, batch_size=64, noise=0.1)
+    with torch.no_grad():
+        batch = {k: torch.as_tensor(v) for k, v in data.observations.items()}
+        p_done = policy.get_distribution(batch).distribution.probs[:, Action.DONE].numpy()
+    # smoothing over every action would fit Done to 0.1 / 7 = 0.014 everywhere; over the noise's choices, to 0
+    assert np.median(p_done[~done]) < 0.1 / NUM_ACTIONS / 3 and np.median(p_done[done]) > 0.5

@@ -12,18 +12,22 @@ takes towards that sub-goal, Found and Done included (:meth:`MAVSNParallelEnv.te
 so both decision structures imitate the same behaviour.
 
 The data follow DAgger (Ross et al., 2011): the first round is played by the teacher with a
-fraction ``noise`` of uniformly random sub-goals (so that recovering from off-path states is in
-the data), later rounds by the policy itself (actions sampled), always labelled by the teacher.
+fraction ``noise`` of uniformly random actions (sub-goals; primitive actions other than Done,
+which would end the agent's episode), so that recovering from off-path states is in the data;
+later rounds are played by the policy itself (actions sampled), always labelled by the teacher.
 The policy is fitted to that noisy teacher's action distribution (cross-entropy with label
-smoothing ``noise``: the label with ``1 - noise``, the rest uniform), not to the bare label.
+smoothing ``noise``: the label with ``1 - noise``, the rest uniform over the actions the noise
+draws from, so never on Done), not to the bare label.
 Why the noise: a policy cloned on bare labels is nearly deterministic, and a memoryless
 deterministic policy that guessed wrong keeps walking to the same cell (with the first,
 near-point teacher: held-out SR 50 %). The noise costs the teacher itself little: on 60 rooms
 test tasks (N = 3, known objects) it reaches SR 98.3 / SPL 70.4 noise-free, 98.3 / 65.3 with
 10 % noise and 98.3 / 62.0 with 20 %.
 :func:`collect_demonstrations` keeps, per agent decision, the observation, the teacher's
-sub-goal and the discounted return of the paper's reward from there (decisions of agents that
-know every target is found are left out: their action does not matter). :func:`clone` fits
+action and the discounted return of the paper's reward from there. Decisions whose action does
+not matter are left out: with sub-goals those of agents that know every target is found (their
+low level says Done by itself), with primitive actions those of agents that have said Done
+(their teacher's Done, once every target is found, is kept: the policy must learn to say it). :func:`clone` fits
 the policy's action log-likelihood to the labels and its value to the returns, so that PPO's
 first advantages are not noise.
 """
@@ -47,11 +51,13 @@ from sb3_mavsn.sim.simulator import Action
 
 @dataclass(frozen=True)
 class Demonstrations:
-    """Stacked agent decisions: observations by key, the teacher's actions, discounted returns."""
+    """Stacked agent decisions: observations by key, the teacher's actions, discounted returns, and
+    ``noisy``: the actions the teacher's random fraction draws from (``None``: all of them)."""
 
     observations: dict[str, np.ndarray]
     actions: np.ndarray
     returns: np.ndarray
+    noisy: np.ndarray | None = None
 
     def __len__(self) -> int:
         return len(self.actions)
@@ -93,8 +99,16 @@ def collect_demonstrations(
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
     actor = PolicyController(student) if student is not None else None
     choices = np.arange(env.action_space(env.possible_agents[0]).n)
-    if env.config.action_mode == "primitive":
+    primitive = env.config.action_mode == "primitive"
+    if primitive:
         choices = choices[choices != Action.DONE]
+
+    def matters(observation: dict[str, np.ndarray], info: dict[str, Any]) -> bool:
+        """Whether the agent's action matters: with sub-goals, while it knows of a target left (then
+        its low level says Done by itself); with primitive actions, until it has said Done (the
+        policy must learn to say it, so the teacher's Done once every target is found is kept)."""
+        return not info["done"] if primitive else bool(observation["targets"].any())
+
     rng = np.random.default_rng(seed)
     names = list(env.possible_agents)
     observations: dict[str, list[np.ndarray]] = {}
@@ -104,7 +118,7 @@ def collect_demonstrations(
     while len(actions) < decisions:
         if actor is not None:
             actor.reset(seed + episode)
-        obs, _ = env.reset(seed=seed + episode, options={"task_index": int(rng.integers(env.num_tasks))})
+        obs, infos = env.reset(seed=seed + episode, options={"task_index": int(rng.integers(env.num_tasks))})
         trajectories: list[list[tuple[dict[str, np.ndarray], int, float]]] = [[] for _ in names]
         while env.agents:
             labels = {name: env.teacher_action(name) for name in names}
@@ -115,11 +129,11 @@ def collect_demonstrations(
                     name: int(choices[rng.integers(len(choices))]) if rng.random() < noise else labels[name]
                     for name in names
                 }
-            following, rewards, _, _, _ = env.step(chosen)
+            following, rewards, _, _, following_infos = env.step(chosen)
             for a, name in enumerate(names):
-                if obs[name]["targets"].any():
+                if matters(obs[name], infos[name]):
                     trajectories[a].append((obs[name], labels[name], rewards[name]))
-            obs = following
+            obs, infos = following, following_infos
         for steps in trajectories:
             for (observation, label, _), value in zip(steps, _discounted([s[2] for s in steps], gamma), strict=True):
                 for key, array in observation.items():
@@ -132,6 +146,7 @@ def collect_demonstrations(
         {key: np.stack(arrays) for key, arrays in observations.items()},
         np.asarray(actions, dtype=np.int64),
         np.asarray(returns, dtype=np.float32),
+        choices if primitive else None,
     )
 
 
@@ -145,7 +160,8 @@ def clone(
     seed: int = 0,
     noise: float = 0.1,
 ) -> dict[str, float]:
-    """Fit ``policy`` to the demonstrations (cross-entropy on the labels smoothed by ``noise``, plus
+    """Fit ``policy`` to the demonstrations (cross-entropy on the labels smoothed by ``noise`` over
+    the actions the teacher's noise draws from, i.e. the noisy teacher's distribution, plus
     ``value_weight`` x value MSE).
 
     Returns the last epoch's mean ``action_loss``, ``value_loss`` and the ``accuracy`` of the
@@ -157,6 +173,10 @@ def clone(
         if value < 1:
             raise ValueError(f"{name} is {value!r}; expected at least 1")
     rng = np.random.default_rng(seed)
+    smoothing = None  # the noisy teacher's distribution: label smoothing over the actions its noise draws from
+    if demonstrations.noisy is not None:
+        smoothing = torch.zeros(policy.action_space.n, device=policy.device)  # type: ignore[attr-defined]
+        smoothing[torch.as_tensor(demonstrations.noisy)] = noise / len(demonstrations.noisy)
     optimizer = torch.optim.Adam(policy.parameters(), lr=learning_rate)
     policy.set_training_mode(True)
     stats: dict[str, float] = {}
@@ -170,7 +190,11 @@ def clone(
             returns = torch.as_tensor(demonstrations.returns[index], device=policy.device)
             latent_pi, latent_vf = policy.mlp_extractor(policy.extract_features(batch))
             logits = policy.action_net(latent_pi)
-            action_loss = functional.cross_entropy(logits, actions, label_smoothing=noise)
+            if smoothing is None:
+                action_loss = functional.cross_entropy(logits, actions, label_smoothing=noise)
+            else:
+                targets = (1.0 - noise) * functional.one_hot(actions, logits.shape[1]).float() + smoothing
+                action_loss = functional.cross_entropy(logits, targets)
             value_loss = functional.mse_loss(policy.value_net(latent_vf).flatten(), returns)
             optimizer.zero_grad()
             (action_loss + value_weight * value_loss).backward()
@@ -192,7 +216,7 @@ def imitate(
     seed: int = 0,
     log: Any = None,
     noise: float = 0.1,
-    after_round: Callable[[int], None] | None = None,
+    after_round: Callable[[list[dict[str, float]]], None] | None = None,
     **options: Any,
 ) -> list[dict[str, float]]:
     """DAgger: ``rounds`` rounds of ``decisions`` labelled decisions each (the teacher plays the first,
@@ -200,9 +224,10 @@ def imitate(
     ``noise`` is the teacher's random fraction and the cloning's label smoothing.
 
     :param log: ``print``-like callable for one line per round (``None``: silent).
-    :param after_round: called with the round's index once the policy is fitted (``train`` saves the
-        clone there as ``imitation.zip``, so that a run stopped midway keeps its finished rounds as a
-        model that ``evaluate --model`` and ``shipping`` take; ``--resume`` does not continue imitation).
+    :param after_round: called with the stats of the rounds so far once a round's policy is fitted
+        (``train`` saves the clone there as ``imitation.zip`` and writes ``run.json``, so that a run
+        stopped midway keeps its finished rounds as a model that ``evaluate --model`` and
+        ``shipping`` take; ``--resume`` does not continue imitation).
     :raises ValueError: for ``rounds`` or ``epochs`` below 1 and what :func:`collect_demonstrations` rejects.
     """
     if not is_int(rounds) or rounds < 1:
@@ -223,7 +248,7 @@ def imitate(
         if log is not None:
             log(f"imitation round {round_index}: " + ", ".join(f"{k} {v:.4g}" for k, v in stats.items()))
         if after_round is not None:
-            after_round(round_index)
+            after_round(list(history))
     return history
 
 
@@ -232,4 +257,5 @@ def _concatenate(first: Demonstrations, second: Demonstrations) -> Demonstration
         {k: np.concatenate([v, second.observations[k]]) for k, v in first.observations.items()},
         np.concatenate([first.actions, second.actions]),
         np.concatenate([first.returns, second.returns]),
+        first.noisy,
     )

@@ -38,10 +38,10 @@ import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.cli import parse_options, run_cli
+from sb3_mavsn.cli import format_options, run_cli
 from sb3_mavsn.models import PRETRAINED, PRETRAINED_MODEL, load_model
 from sb3_mavsn.safe_load import policy_file_bytes, policy_from_payload
-from sb3_mavsn.training.train import RUN_RECORD, build_parser, read_run_record
+from sb3_mavsn.training.train import RUN_RECORD, read_command, read_run_record
 
 CARD = "MODEL_CARD.md"
 CHECK_OBSERVATIONS = 32
@@ -91,12 +91,15 @@ def record_from_command(command: str, wall_time: float | None) -> dict[str, Any]
     errors = io.StringIO()
     try:
         with contextlib.redirect_stderr(errors), contextlib.redirect_stdout(errors):
-            args = build_parser().parse_args(tokens[starts[0] + 1 :])
+            read = read_command(tokens[starts[0] + 1 :])  # --method and the quick start expanded as train does
     except SystemExit:
         reason = (errors.getvalue().strip().splitlines() or ["not accepted"])[-1]
         raise ValueError(f"--command {command!r}: {reason}") from None
-    record = {"algo": args.algo, "env": args.env, "agents": args.agents, "n_envs": args.n_envs, "seed": args.seed}
-    return {**record, "options": parse_options(args.set), "commands": [command], "wall_time_s": wall_time}
+    except ValueError as exc:
+        raise ValueError(f"--command {command!r}: {exc}") from None
+    args = read.args
+    record = {"algo": args.algo, "method": args.method, "env": args.env, "agents": args.agents, "n_envs": args.n_envs}
+    return {**record, "seed": args.seed, "options": read.options, "commands": [command], "wall_time_s": wall_time}
 
 
 def hyperparameters(model: BaseAlgorithm) -> dict[str, str]:
@@ -143,7 +146,7 @@ def model_card(
         f"`{Path(target).name}` is the policy of a Stable-Baselines3 {algo} model: one `{policy}` shared",
         "by every agent, saved without pickle (weights and JSON metadata, `sb3_mavsn.safe_load`) by",
         "`python -m sb3_mavsn.training.shipping`; the optimizer state is not shipped. Load it with",
-        *_loading(target),
+        *_loading(target, record),
         "",
         "## Training",
         "",
@@ -184,7 +187,7 @@ def model_card(
     return "\n".join(lines) + "\n"
 
 
-def _loading(target: str) -> list[str]:
+def _loading(target: str, record: dict[str, Any]) -> list[str]:
     """The card's lines on how to load ``target``: by name for the package's pretrained policy, else by path."""
     if Path(target).resolve() == PRETRAINED_MODEL:
         return [
@@ -194,7 +197,17 @@ def _loading(target: str) -> list[str]:
     package = PRETRAINED_MODEL.parents[2]  # sb3_mavsn/
     inside = Path(target).resolve().is_relative_to(package)
     shown = os.path.relpath(Path(target).resolve(), package.parent) if inside else target
-    return [f"`python -m sb3_mavsn.evaluate --model {shown}` or `sb3_mavsn.models.load_model(path)`."]
+    flags = " ".join(format_options(record["options"]))
+    command = f"python -m sb3_mavsn.evaluate --model {shown} --env {record['env']}" + (
+        f" --set {flags}" if flags else ""
+    )
+    where = " (from the repository root)" if inside else ""
+    method = (
+        f", or as its method: `python -m sb3_mavsn.reproduce TABLE --rows {record['method']}`"
+        if record.get("method")
+        else ""
+    )
+    return [f"`{command}`{where}, `sb3_mavsn.models.load_model(path)`{method}."]
 
 
 def ship(

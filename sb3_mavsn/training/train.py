@@ -39,7 +39,8 @@ import os
 import shlex
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -61,6 +62,8 @@ from sb3_mavsn.training.config import TrainConfig
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C}
 HELD_OUT = 100
 """Training tasks kept out of training for the periodic evaluation."""
+DEFAULT_OUT = os.path.join("runs", "train")
+"""The run folder without ``--out`` (with ``--method``: ``runs/<slug>-<suite>``)."""
 RUN_RECORD = "run.json"
 """The run folder's record of what was trained how (see :func:`train`)."""
 PAPER_HYPERPARAMETERS = {"learning_rate": 1e-4, "gamma": 0.99}
@@ -242,6 +245,10 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     previous = (read_run_record(out) if resume else None) or {}
     if previous.get("algo", algo) != algo:
         raise ValueError(f"--algo {algo!r}: the run in {out!r} trains {previous['algo']!r}; resume it with that")
+    if resume and previous.get("method") != cfg.method:
+        raise ValueError(
+            f"--method {cfg.method!r}: the run in {out!r} trains method {previous.get('method')!r}; resume it with that"
+        )
     # a resumed run keeps its own hyperparameters
     hyper = previous.get("hyperparameters") or (
         dict(cfg.hyperparameters) if cfg.hyperparameters is not None else load_hyperparameters(cfg.config, algo, env_id)
@@ -261,21 +268,12 @@ def train(config: TrainConfig) -> BaseAlgorithm:
         if found is not None:
             restore(model, found[0])
             print(f"resuming from {found[0]} ({model.num_timesteps} decisions)", file=sys.stderr, flush=True)
-        imitation = previous.get("imitation", [])
-        if cfg.imitate_decisions:
-            from sb3_mavsn.training.imitation import imitate
-
-            log = functools.partial(print, file=sys.stderr, flush=True)
-            imitation = imitate(
-                model, env_id, num_agents, cfg.imitate_decisions, rounds=cfg.imitate_rounds, epochs=cfg.imitate_epochs,
-                seed=seed, log=log, noise=cfg.imitate_noise,
-                after_round=lambda _: save_atomic(model, os.path.join(out, "imitation.zip")), **training,
-            )  # fmt: skip
+        imitation: list[dict[str, float]] = list(previous.get("imitation", []))
 
         def write_record() -> None:
             record = {
                 "algo": algo,
-                "method": previous.get("method", cfg.method),
+                "method": cfg.method,
                 "env": env_id,
                 "agents": num_agents,
                 "seed": seed,
@@ -289,6 +287,21 @@ def train(config: TrainConfig) -> BaseAlgorithm:
                 "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
             }
             atomic_write_bytes(os.path.join(out, RUN_RECORD), json.dumps(record, indent=1).encode())
+
+        if cfg.imitate_decisions:
+            from sb3_mavsn.training.imitation import imitate
+
+            def after_round(history: list[dict[str, float]]) -> None:
+                """Keep the clone so far and the record of its rounds (a run stopped midway can be shipped)."""
+                imitation[:] = history
+                save_atomic(model, os.path.join(out, "imitation.zip"))
+                write_record()
+
+            log = functools.partial(print, file=sys.stderr, flush=True)
+            imitate(
+                model, env_id, num_agents, cfg.imitate_decisions, rounds=cfg.imitate_rounds, epochs=cfg.imitate_epochs,
+                seed=seed, log=log, noise=cfg.imitate_noise, after_round=after_round, **training,
+            )  # fmt: skip
 
         evaluate = held_out_evaluator(env_id, num_agents, cfg.eval_episodes, seed, held_out) if cfg.eval_every else None
         callback = CheckpointAndEvaluate(out, cfg.checkpoint_every, cfg.eval_every, evaluate, write_record)
@@ -367,7 +380,9 @@ def build_parser() -> argparse.ArgumentParser:
         "--workers", type=int, default=None, help="processes for the env copies (default: one per copy and core)"
     )
     parser.add_argument("--config", default=None, help="RL-Zoo YAML (default zoo_configs/<algo>.yml)")
-    parser.add_argument("--out", default="runs/train")
+    parser.add_argument(
+        "--out", default=None, help="run folder (default runs/train; with --method runs/<slug>-<suite>)"
+    )
     parser.add_argument("--resume", action="store_true")
     parser.add_argument("--checkpoint-every", type=int, default=5_000)
     parser.add_argument("--eval-every", type=int, default=10_000, help="0 disables evaluation")
@@ -387,25 +402,63 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = sys.argv[1:] if argv is None else list(argv)
-    argv = argv or list(QUICKSTART_ARGUMENTS)
+@dataclass(frozen=True)
+class Command:
+    """A train command line read as the command runs it: its arguments with ``--method`` expanded,
+    the recipe's hyperparameters (``None`` without ``--method``: from ``--config``) and the env options."""
+
+    args: argparse.Namespace
+    hyperparameters: dict[str, Any] | None
+    options: dict[str, Any]
+
+
+def read_command(argv: Sequence[str]) -> Command:
+    """Read a train command's arguments (none: :data:`QUICKSTART_ARGUMENTS`).
+
+    With ``--method NAME`` the recipe's flags (:data:`sb3_mavsn.methods.RECIPE_ARGUMENTS`) come
+    first and the command's own win; the method's env options come with it (``--set`` may add
+    others, not change them), trained with PPO. With ``--resume`` as well, the run goes on with PPO:
+    the imitation warm start is not repeated.
+
+    :raises ValueError: for what the parser or the method refuses, in one line.
+    :raises SystemExit: for arguments argparse rejects (it prints why).
+    """
+    argv = list(argv) or list(QUICKSTART_ARGUMENTS)
     parser = build_parser()
     args = parser.parse_args(argv)
-    hyperparameters, options = None, parse_options(args.set)
-    if args.method is not None:
-        from sb3_mavsn.methods import RECIPE_ARGUMENTS, SUITES, method
+    options = parse_options(args.set)
+    if args.method is None:
+        args.out = args.out or DEFAULT_OUT
+        return Command(args, None, options)
+    from sb3_mavsn.methods import RECIPE_ARGUMENTS, SUITES, method
 
-        chosen = method(args.method)
-        reason = chosen.why_untrainable()
-        if reason is not None:
-            raise ValueError(reason)
-        if args.env not in SUITES.values():
+    chosen = method(args.method)
+    reason = chosen.why_untrainable()
+    if reason is not None:
+        raise ValueError(reason)
+    if args.env not in SUITES.values():
+        raise ValueError(f"--env {args.env!r}: a method trains on a suite; expected one of {sorted(SUITES.values())}")
+    if args.algo != "ppo":
+        raise ValueError(f"--algo {args.algo!r}: a method's recipe trains with ppo (its hyperparameters are PPO's)")
+    for key, value in options.items():
+        if key in chosen.options and chosen.options[key] != value:
             raise ValueError(
-                f"--env {args.env!r}: a method trains on a suite; expected one of {sorted(SUITES.values())}"
+                f"--set {key}={value} changes what {chosen.slug!r} is ({key}={chosen.options[key]}); "
+                "train the method that has it, or train without --method"
             )
-        args = parser.parse_args([*RECIPE_ARGUMENTS, *argv])  # the user's flags come later and win
-        hyperparameters, options = chosen.hyperparameters(), {**chosen.options, **options}
+    args = parser.parse_args([*RECIPE_ARGUMENTS, *argv])  # the command's own flags come later and win
+    suite = next(name for name, env_id in SUITES.items() if env_id == args.env)
+    args.out = args.out or os.path.join("runs", f"{chosen.slug}-{suite}")
+    if args.resume:
+        args.imitate_decisions = 0
+    return Command(args, chosen.hyperparameters(), {**chosen.options, **options})
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    command = read_command(argv)
+    args, hyperparameters, options = command.args, command.hyperparameters, command.options
+    argv = argv or list(QUICKSTART_ARGUMENTS)
     if args.final_eval_episodes < 0:
         raise ValueError(f"--final-eval-episodes is {args.final_eval_episodes}; expected 0 (none) or more")
     start = time.monotonic()

@@ -97,12 +97,16 @@ def test_scene_thresholds_thin_the_graph(subset_graph: nx.Graph) -> None:
 
 
 def _near_room() -> list[Scene]:
-    scene = box_room(6.0, 6.0, objects=[
-        ("Sofa", (0.5, 0.0, 0.5, 2.0, 0.8, 1.3)),
-        ("Pillow", (0.7, 0.8, 0.6, 1.0, 1.0, 0.9)),
-        ("FloorLamp", (2.4, 0.0, 0.5, 2.75, 1.6, 0.85)),  # 0.4 m from the sofa
-        ("GarbageCan", (0.5, 0.0, 1.9, 0.8, 0.5, 2.2)),  # 0.6 m from the sofa
-    ])
+    scene = box_room(
+        6.0,
+        6.0,
+        objects=[
+            ("Sofa", (0.5, 0.0, 0.5, 2.0, 0.8, 1.3)),
+            ("Pillow", (0.7, 0.8, 0.6, 1.0, 1.0, 0.9)),
+            ("FloorLamp", (2.4, 0.0, 0.5, 2.75, 1.6, 0.85)),  # 0.4 m from the sofa
+            ("GarbageCan", (0.5, 0.0, 1.9, 0.8, 0.5, 2.2)),  # 0.6 m from the sofa
+        ],
+    )
     objects = list(scene.objects)
     objects[1] = dataclasses.replace(objects[1], parent=0)
     return [dataclasses.replace(scene, objects=tuple(objects))]
@@ -152,13 +156,27 @@ def test_full_training_prior_and_its_agreement_with_savn() -> None:
 def test_visual_genome_counts_both_name_layouts(vg_graph: nx.Graph) -> None:
     assert vg_graph.graph["units"] == 5
     assert set(vg_graph.nodes) == {
-        "Cup", "DiningTable", "CoffeeTable", "SideTable", "Pillow", "Sofa", "Television", "RemoteControl", "Mug",
-        "CounterTop", "HousePlant", "GarbageCan", "Chair",
+        "Cup",
+        "DiningTable",
+        "CoffeeTable",
+        "SideTable",
+        "Pillow",
+        "Sofa",
+        "Television",
+        "RemoteControl",
+        "Mug",
+        "CounterTop",
+        "HousePlant",
+        "GarbageCan",
+        "Chair",
     }
     # "cup ON table" (names) and "cup on top of dining table" (name); three images hold a cup
     # and three a dining table ("table" stands for all three table types).
     assert vg_graph.edges["Cup", "DiningTable"] == {
-        "weight": 2 / 3, "count": 2, "relations": {"in": 0, "near": 0, "on": 2}}
+        "weight": 2 / 3,
+        "count": 2,
+        "relations": {"in": 0, "near": 0, "on": 2},
+    }
     assert vg_graph.edges["Pillow", "Sofa"]["weight"] == 1.0 and vg_graph.edges["Pillow", "Sofa"]["count"] == 3
     assert vg_graph.has_edge("Cup", "SideTable") and vg_graph.has_edge("Mug", "CounterTop")  # first mapped name
     assert vg_graph.edges["HousePlant", "GarbageCan"]["relations"]["near"] == 1
@@ -167,7 +185,9 @@ def test_visual_genome_counts_both_name_layouts(vg_graph: nx.Graph) -> None:
 
 def test_visual_genome_thresholds_and_predicates() -> None:
     assert set(_edges(graph_from_visual_genome(VG_FIXTURE, min_count=2))) == {
-        frozenset(("Cup", "DiningTable")), frozenset(("Pillow", "Sofa"))}
+        frozenset(("Cup", "DiningTable")),
+        frozenset(("Pillow", "Sofa")),
+    }
     assert set(_edges(graph_from_visual_genome(VG_FIXTURE))) == {frozenset(("Pillow", "Sofa"))}
     every = graph_from_visual_genome(VG_FIXTURE, min_count=1, predicates=None)
     assert every.edges["Television", "RemoteControl"]["relations"] == {"in": 0, "near": 0, "on": 0, "other": 1}
@@ -193,10 +213,14 @@ def test_alias_to_an_unknown_category_is_named() -> None:
         ('{"image_id": 1}', "JSON list of images"),
         ('[{"image_id": 1}]', "no 'relationships' list"),
         ('[{"image_id": 7, "relationships": [{"subject": {"name": "cup"}}]}]', "id 7.*'predicate'"),
-        ('[{"image_id": 7, "relationships": [{"predicate": "on", "subject": {"name": "cup"}, "object": {}}]}]',
-         r"relationship \[0\]\.object has neither"),
-        ('[{"image_id": 7, "relationships": [{"predicate": "on", "subject": {"names": "cup"}, "object": {}}]}]',
-         "names is 'cup'"),
+        (
+            '[{"image_id": 7, "relationships": [{"predicate": "on", "subject": {"name": "cup"}, "object": {}}]}]',
+            r"relationship \[0\]\.object has neither",
+        ),
+        (
+            '[{"image_id": 7, "relationships": [{"predicate": "on", "subject": {"names": "cup"}, "object": {}}]}]',
+            "names is 'cup'",
+        ),
     ],
 )
 def test_malformed_visual_genome_file(tmp_path: Path, text: str, match: str) -> None:
@@ -214,9 +238,11 @@ def _savn_folder(tmp_path: Path, objects: str, edges: str) -> Path:
 
 
 def test_savn_rename_merge_and_drop_rules(tmp_path: Path) -> None:
-    folder = _savn_folder(tmp_path, "TableTop\nMug\nMirror\nButterKnife\nLamp\n",
-                          "source,target\nMug,TableTop\nTableTop,Mug\nMug,Mug\nMirror,Mug\nButterKnife,TableTop\n"
-                          "Lamp,Mug\n")
+    folder = _savn_folder(
+        tmp_path,
+        "TableTop\nMug\nMirror\nButterKnife\nLamp\n",
+        "source,target\nMug,TableTop\nTableTop,Mug\nMug,Mug\nMirror,Mug\nButterKnife,TableTop\nLamp,Mug\n",
+    )
     graph = graph_from_savn_adjacency(folder)
     tables = ("DiningTable", "CoffeeTable", "SideTable")
     assert set(graph.nodes) == {*tables, "Mug", "Knife", "DeskLamp", "FloorLamp"}
@@ -349,8 +375,16 @@ def test_edge_overlap() -> None:
     g2.add_node("Sink")
     overlap = edge_overlap(g1, g2)
     assert overlap == {
-        "shared_nodes": 3, "edges_g1": 3, "edges_g2": 1, "intersection": 1, "union": 3, "jaccard": 1 / 3,
-        "precision": 1.0, "recall": 1 / 3, "chance_precision": 1.0, "chance_recall": 1 / 3,
+        "shared_nodes": 3,
+        "edges_g1": 3,
+        "edges_g2": 1,
+        "intersection": 1,
+        "union": 3,
+        "jaccard": 1 / 3,
+        "precision": 1.0,
+        "recall": 1 / 3,
+        "chance_precision": 1.0,
+        "chance_recall": 1 / 3,
     }
     empty = edge_overlap(g1, nx.Graph())
     assert empty["shared_nodes"] == 0 and empty["jaccard"] == 0.0 and empty["precision"] == 0.0

@@ -72,10 +72,18 @@ def test_dagger_rounds_add_data_and_imitation_only_training_records_them(tmp_pat
     lines: list[str] = []
     finished: list[int] = []
     history = imitate(
-        fresh, "MAVSN-v0", 1, 20, rounds=2, epochs=1, log=lines.append, after_round=finished.append, **SHORT
+        fresh,
+        "MAVSN-v0",
+        1,
+        20,
+        rounds=2,
+        epochs=1,
+        log=lines.append,
+        after_round=lambda h: finished.append(len(h)),
+        **SHORT,
     )
     assert [h["round"] for h in history] == [0, 1] and history[1]["decisions"] > history[0]["decisions"] >= 20
-    assert len(lines) == 2 and lines[0].startswith("imitation round 0:") and finished == [0, 1]
+    assert len(lines) == 2 and lines[0].startswith("imitation round 0:") and finished == [1, 2]
     config = tmp_path / "spatial.yml"
     config.write_text("MAVSN-v0:\n  policy: sb3_mavsn.policies.SpatialMAVSNPolicy\n  n_steps: 8\n  batch_size: 8\n")
     out = tmp_path / "run"
