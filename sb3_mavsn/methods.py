@@ -2,17 +2,15 @@
 
 Every method is one :class:`Method`: the paper's name as printed in its tables, a command-line
 slug, its env options (:class:`~sb3_mavsn.envs.config.EnvConfig` keywords), what drives the
-agents (a policy class trained by a recipe, or a reference controller), and the weights the
-package ships per suite. A method without shipped weights is still registered, so that
+agents (a policy class trained by the recipe, or a reference controller), and the weights the
+package ships per suite (:func:`shipped_weights`). A method without shipped weights is still registered, so that
 ``python -m sb3_mavsn.reproduce`` shows its row as missing instead of dropping it; ``gap`` says
 what the project lacks before it can be trained at all. :data:`TABLES` lists each table's
 rows in the paper's order with the paper's figures (SR / SPL / EI in %, N = 1 .. 5, known and
 unknown objects; ``None`` where the paper prints ``-``).
 
-Every map method runs in the paper's setting, :data:`PAPER_SETTING` (learned segmentation and
-the autoencoder channel). The only shipped policy (``ours`` on rooms) was trained with oracle
-segmentation and the raw channel (``weights_setting``); it is evaluated in the method's own
-options, whose observation spaces are the same.
+Every map method is trained and evaluated in the paper's setting, :data:`PAPER_SETTING`
+(learned segmentation and the autoencoder channel).
 """
 
 from __future__ import annotations
@@ -73,8 +71,6 @@ class Method:
         recipe (:data:`RECIPE_ARGUMENTS`), else ``None``.
     :param controller: the reference controller (:data:`~sb3_mavsn.controllers.CONTROLLERS`) of a
         method that learns nothing, else ``None``.
-    :param weights: shipped weights per suite, a path inside the package (``None``: not shipped).
-    :param weights_setting: env options the shipped weights were trained with, where they differ from ``options``.
     :param gap: what the project lacks to build the method as the paper describes it (``None``: nothing).
     """
 
@@ -83,13 +79,10 @@ class Method:
     options: Mapping[str, object] = field(default_factory=dict, hash=False)
     policy: str | None = None
     controller: str | None = None
-    weights: Mapping[str, str | None] = field(default_factory=dict, hash=False)
-    weights_setting: Mapping[str, object] = field(default_factory=dict, hash=False)
     gap: str | None = None
 
     def __post_init__(self) -> None:
-        for name in ("options", "weights", "weights_setting"):  # read-only copies: entries share PAPER_SETTING
-            object.__setattr__(self, name, MappingProxyType(dict(getattr(self, name))))
+        object.__setattr__(self, "options", MappingProxyType(dict(self.options)))  # read-only: entries share it
 
     @property
     def action_mode(self) -> str:
@@ -97,12 +90,10 @@ class Method:
         return str(self.options.get("action_mode", "subgoal"))
 
     def weights_for(self, suite: str) -> str | None:
-        """The shipped weights' path for ``suite``: ``weights`` names it, else the package's folder for
-        the method (:func:`shipped_weights`) when it holds them; ``None`` when not shipped."""
-        relative = self.weights.get(check_suite(suite))
-        if relative is None and self.policy is not None and (PACKAGE / shipped_weights(self.slug, suite)).is_file():
-            relative = shipped_weights(self.slug, suite)
-        return None if relative is None else str(PACKAGE / relative)
+        """The path of the weights the package ships for ``suite`` (:func:`shipped_weights`), ``None``
+        when it ships none (a controller needs none)."""
+        path = PACKAGE / shipped_weights(self.slug, suite)
+        return str(path) if self.policy is not None and path.is_file() else None
 
     def missing(self, suite: str) -> str | None:
         """Why the method cannot be evaluated on ``suite`` (``None``: it can)."""
@@ -206,14 +197,7 @@ METHODS: dict[str, Method] = {
         Method(
             "central-no-sp", "Central w/o SP.", {**PAPER_SETTING, "sharing": "central", "prior": False}, **_MAP_POLICY
         ),
-        Method(
-            "ours",
-            "Ours",
-            PAPER_SETTING,
-            **_MAP_POLICY,
-            weights={"rooms": str(PRETRAINED_MODEL.relative_to(PACKAGE)), "apartments": None},
-            weights_setting={"segmentation": "oracle", "codec": "raw"},
-        ),
+        Method("ours", "Ours", PAPER_SETTING, **_MAP_POLICY),
         Method("central", "Central*", {**PAPER_SETTING, "sharing": "central"}, **_MAP_POLICY),
         Method(
             "ours-no-semmap",

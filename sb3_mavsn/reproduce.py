@@ -194,14 +194,6 @@ def format_table(
             if None not in paper.values():
                 lines.append(f"| {setting} | {row.name} (paper) | {values(paper, False)} |")  # type: ignore[arg-type]
     notes = [f"- {method(s).name} ({s}): missing, {why}" for s, why in skipped.items()]
-    for slug in cells:
-        row = method(slug)
-        if row.weights_for(entry.suite) is not None and row.weights_setting:
-            trained = ", ".join(f"{k}={v}" for k, v in row.weights_setting.items())
-            run = ", ".join(f"{k}={row.options.get(k)}" for k in row.weights_setting)
-            notes.append(
-                f"- {row.name} ({slug}): the {entry.suite} weights were trained with {trained}; evaluated with {run}"
-            )
     return "\n".join([*lines, "", *notes])
 
 

@@ -3,24 +3,40 @@
 from __future__ import annotations
 
 import csv
-import dataclasses
 import json
 import shlex
+import shutil
 import sys
 from pathlib import Path
 
 import pytest
 
 import sb3_mavsn
-from sb3_mavsn import policies
+from sb3_mavsn import methods, policies
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import CONTROLLERS
-from sb3_mavsn.methods import METHODS, PACKAGE, SUITES, TABLES, check_suite, method, table
+from sb3_mavsn.methods import METHODS, PACKAGE, SUITES, TABLES, check_suite, method, shipped_weights, table
 from sb3_mavsn.models import PRETRAINED_MODEL
 from sb3_mavsn.reproduce import METRICS, format_table, main, reproduce
 from sb3_mavsn.training.train import build_parser
 
 TINY = ["--episodes", "1", "--agents", "1", "2", "--objects", "known", "--set", "max_steps=20"]
+
+
+def _package_with(tmp_path: Path, monkeypatch: pytest.MonkeyPatch, **folders: Path) -> Path:
+    """A stand-in package folder whose ``policies/weights/<folder>/`` hold the given weights files."""
+    for folder, source in folders.items():
+        target = tmp_path / "package" / shipped_weights(*folder.rsplit("_", 1))
+        target.parent.mkdir(parents=True)
+        shutil.copy(source, target)
+    monkeypatch.setattr(methods, "PACKAGE", tmp_path / "package")
+    return tmp_path / "package"
+
+
+@pytest.fixture
+def ours_on_rooms(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> Path:
+    """``ours`` with rooms weights (the shipped pretrained policy), and no other method's weights."""
+    return _package_with(tmp_path, monkeypatch, ours_rooms=PRETRAINED_MODEL)
 
 
 def test_every_method_builds_the_env_its_options_name() -> None:
@@ -44,7 +60,6 @@ def test_every_entry_names_what_exists() -> None:
         assert (entry.controller is None) != (entry.policy is None and entry.gap is None), entry.slug
         assert entry.controller is None or entry.controller in CONTROLLERS, entry.slug
         assert entry.policy is None or hasattr(policies, entry.policy), entry.slug
-        assert set(entry.weights) <= set(SUITES), entry.slug
         command = entry.train_command("rooms")
         if command is not None:  # the recipe is a command line the training command accepts
             build_parser().parse_args(shlex.split(command)[3:])
@@ -54,12 +69,23 @@ def test_every_entry_names_what_exists() -> None:
             method(slug)
 
 
-def test_the_shipped_policy_is_ours_on_rooms_only_and_says_how_it_was_trained() -> None:
-    ours = method("ours")
-    assert ours.weights_for("rooms") == str(PRETRAINED_MODEL)
-    assert ours.weights_for("apartments") is None and "no shipped apartments weights" in ours.missing("apartments")
-    assert ours.weights_setting == {"segmentation": "oracle", "codec": "raw"}
-    assert [m.slug for m in METHODS.values() if any(m.weights.values())] == ["ours"]
+def test_weights_are_found_in_their_method_folder(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    package = _package_with(tmp_path, monkeypatch, central_rooms=PRETRAINED_MODEL)
+    central = method("central")
+    assert central.weights_for("rooms") == str(package / "policies/weights/central-rooms/pretrained_ppo.pt")
+    assert central.weights_for("apartments") is None
+    assert "no shipped apartments weights; train them with python -m sb3_mavsn.train --method central" in str(
+        central.missing("apartments")
+    )
+    assert method("frontier").weights_for("rooms") is None and method("frontier").missing("rooms") is None
+
+
+def test_every_shipped_weights_folder_is_a_trainable_method_on_a_suite_with_a_card() -> None:
+    for folder in (PACKAGE / "policies" / "weights").iterdir():
+        if folder.is_dir():
+            slug, _, suite = folder.name.rpartition("-")
+            assert method(slug).trainable and method(slug).weights_for(suite) == str(folder / PRETRAINED_MODEL.name)
+            assert (folder / "MODEL_CARD.md").is_file() and f"`{slug}`" in (folder / "MODEL_CARD.md").read_text()
     for slug in ("rgb-rl", "rgb-sp-rl", "cordial-sync"):
         assert method(slug).missing("rooms").startswith("not buildable yet"), slug
 
@@ -78,14 +104,14 @@ def test_lookup_errors_are_one_line_naming_the_valid_ones(call: object, named: s
     assert named in str(caught.value) and "\n" not in str(caught.value)
 
 
-def test_rooms_weights_on_apartments_are_a_one_line_error() -> None:
-    wrong = dataclasses.replace(method("ours"), weights={"apartments": str(PRETRAINED_MODEL.relative_to(PACKAGE))})
+def test_rooms_weights_on_apartments_are_a_one_line_error(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    _package_with(tmp_path, monkeypatch, ours_apartments=PRETRAINED_MODEL)
     with pytest.raises(ValueError, match=r"ours: its apartments weights .* do not fit MAVSN-Apartments-v0") as caught:
-        wrong.spec("apartments")
+        method("ours").spec("apartments")
     assert "16, 16" in str(caught.value) and "24, 24" in str(caught.value) and "\n" not in str(caught.value)
 
 
-def test_bad_overrides_fail_before_any_episode_runs() -> None:
+def test_bad_overrides_fail_before_any_episode_runs(ours_on_rooms: Path) -> None:
     with pytest.raises(ValueError, match="max_step"):
         reproduce(TABLES["table1"], [1], ["known"], episodes=1, progress=False, max_step=20)
     with pytest.raises(ValueError, match=r"ours: its rooms weights .* do not fit"):  # the spaces change
@@ -118,25 +144,25 @@ def test_table1_prints_every_row_missing_ones_included() -> None:
 
 
 def test_reproduce_prints_the_table_and_writes_csv_json_and_figure(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], ours_on_rooms: Path
 ) -> None:
-    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
+    out_dir = tmp_path / "out"
+    assert run_cli(main, ["table3", *TINY, "--out", str(out_dir)]) == 0
     out = capsys.readouterr().out
     for slug in TABLES["table3"].rows:
         assert f"| Known objects | {method(slug).name} |" in out
         assert f"| Known objects | {method(slug).name} (paper) |" in out
     missing = [line for line in out.splitlines() if "| missing | missing |" in line]
     assert len(missing) == 3  # w/o SemMap., w/o SP., w/o HieDec.: no weights
-    assert "trained with segmentation=oracle, codec=raw; evaluated with segmentation=learned, codec=autoencoder" in out
-    assert {p.name for p in tmp_path.iterdir()} == {"table.csv", "table.json", "table.png", "rows"}
-    assert (tmp_path / "table.png").read_bytes().startswith(b"\x89PNG")
-    with open(tmp_path / "table.csv") as fh:
+    assert {p.name for p in out_dir.iterdir()} == {"table.csv", "table.json", "table.png", "rows"}
+    assert (out_dir / "table.png").read_bytes().startswith(b"\x89PNG")
+    with open(out_dir / "table.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 4 * 2 * 3 and {r["method"] for r in rows} == set(TABLES["table3"].rows)
 
 
 def test_reproduce_json_is_one_object_in_the_schema(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, ours_on_rooms: Path
 ) -> None:
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # without matplotlib: no figure, a note on stderr
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--json"]) == 0
@@ -174,7 +200,7 @@ def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pyte
 
 
 def test_rows_are_kept_and_reused_only_for_the_same_settings(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, ours_on_rooms: Path
 ) -> None:
     import sb3_mavsn.reproduce as reproduce_module
 
