@@ -45,7 +45,7 @@ def episode_gif(path: str, width: int = 360) -> None:
     controller = ours.spec("rooms")(env.config)  # type: ignore[misc]
     for index in range(env.num_tasks):
         frames: list[np.ndarray] = []
-        success, _ = run_episode(env, controller, index, index, frames)
+        success, _ = run_episode(env, controller, index, index, frames.append)
         if success and 7 <= len(frames) <= 26:
             break
     height = round(frames[0].shape[0] * width / frames[0].shape[1])

@@ -45,7 +45,7 @@ from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
 from sb3_mavsn.processes import one_torch_thread
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps
-from sb3_mavsn.video import episode_video_name, write_video
+from sb3_mavsn.video import VideoWriter, episode_video_name
 
 
 @dataclass(frozen=True)
@@ -102,23 +102,27 @@ def _describe(space: object) -> str:
 
 
 def run_episode(
-    env: object, controller: Controller, task_index: int, seed: int, frames: list[np.ndarray] | None = None
+    env: object,
+    controller: Controller,
+    task_index: int,
+    seed: int,
+    on_frame: Callable[[np.ndarray], None] | None = None,
 ) -> tuple[bool, int]:
     """Run one episode of a ``MAVSNParallelEnv``; returns (success, primitive steps).
 
-    :param frames: when given, ``env.render()`` after the reset and after every decision is appended
-        (the env needs ``render_mode="rgb_array"``).
+    :param on_frame: when given, called with ``env.render()`` after the reset and after every
+        decision (the env needs ``render_mode="rgb_array"``).
     """
     controller.reset(seed)
     observations, infos = env.reset(seed=seed, options={"task_index": task_index})  # type: ignore[attr-defined]
     names = list(env.possible_agents)  # type: ignore[attr-defined]
-    if frames is not None:
-        frames.append(env.render())  # type: ignore[attr-defined]
+    if on_frame is not None:
+        on_frame(env.render())  # type: ignore[attr-defined]
     while env.agents:  # type: ignore[attr-defined]
         actions = {name: controller.act(a, observations[name]) for a, name in enumerate(names)}
         observations, _, _, _, infos = env.step(actions)  # type: ignore[attr-defined]
-        if frames is not None:
-            frames.append(env.render())  # type: ignore[attr-defined]
+        if on_frame is not None:
+            on_frame(env.render())  # type: ignore[attr-defined]
     info = infos[names[0]]
     return bool(info["success"]), int(info["episode_steps"])
 
@@ -273,10 +277,13 @@ def run_tasks(
     records = []
     for index in tqdm(indices, desc=f"{config.objects} N={n}", disable=not progress, leave=False):
         task = env.tasks[index]  # type: ignore[attr-defined]
-        frames: list[np.ndarray] | None = [] if video is not None else None
-        success, steps = run_episode(env, controller, index, seed + index, frames)
-        if frames is not None:
-            write_video(os.path.join(video, episode_video_name(config.objects, n, index)), frames)  # type: ignore[arg-type]
+        if video is None:
+            success, steps = run_episode(env, controller, index, seed + index)
+        else:
+            if env.render_mode != "rgb_array":  # type: ignore[attr-defined]
+                raise ValueError("video needs an env made with render_mode='rgb_array'")
+            with VideoWriter(os.path.join(video, episode_video_name(config.objects, n, index))) as writer:
+                success, steps = run_episode(env, controller, index, seed + index, writer.add)
         if diagnoses is not None:
             diagnoses.append(diagnose(env.trace))  # type: ignore[attr-defined]
         scene = load_scene(config.family, task.scene)

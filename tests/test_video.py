@@ -36,7 +36,7 @@ def test_videos_are_one_per_episode_and_leave_the_records_alone(tmp_path: Path) 
     env = sb3_mavsn.parallel_env("MAVSN-v0", 2, split="test", render_mode="rgb_array", **SHORT)
     frames: list[np.ndarray] = []
     record = next(r for r in plain if r.num_agents == 2)
-    run_episode(env, make_controller("frontier", env.config), record.task_index, record.task_index, frames)
+    run_episode(env, make_controller("frontier", env.config), record.task_index, record.task_index, frames.append)
     decoded = _frames(tmp_path / "v" / episode_video_name("known", 2, record.task_index))
     assert len(decoded) == len(frames) >= 2 and decoded[0].shape == frames[0].shape
     # MP4 is lossy: the decoded first frame is close to the rendered one (BGR back to RGB)
