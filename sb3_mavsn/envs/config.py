@@ -50,7 +50,8 @@ class EnvConfig:
     :param action_mode: ``"subgoal"`` (``Discrete(G * G)`` cells, BFS low level, up to
         ``macro_steps`` primitive steps per env step) or ``"primitive"`` (the 7 actions).
     :param observation: ``"map"`` (semantic + key-object maps, pose, last action, remaining
-        targets) or ``"rgb"`` (egocentric RGB, last action and remaining targets).
+        targets) or ``"rgb"`` (egocentric RGB, last action and remaining targets; the pose too
+        with sub-goal actions).
     :param sharing: ``"comm"`` (encoded maps to agents in the sender's communication area),
         ``"central"`` (every agent sees the merged map of all) or ``"none"``.
     :param prior: use the scene-prior graph for the key-object map and the reward.

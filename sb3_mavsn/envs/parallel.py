@@ -22,7 +22,8 @@ Observation Space
     channels, occupied, explored) and the key-object map (targets, related objects),
     max-pooled to 0.5 m cells; the pose ``(x / extent, z / extent, sin yaw, cos yaw,
     horizon / 60)``; the last primitive action one-hot; the targets still unfound as far as
-    the agent knows. ``rgb``: ``Dict(rgb=Box(0, 255, (3, H, W), uint8), last_action, targets)``.
+    the agent knows. ``rgb``: ``Dict(rgb=Box(0, 255, (3, H, W), uint8), last_action, targets)``,
+    and ``pose`` with sub-goal actions (a sub-goal is a grid cell).
 
 Rewards
     Per agent and decision, the paper's ``R_u = alpha * (dis_to(sg_{u-1}) - dis_to(sg_u)) +
