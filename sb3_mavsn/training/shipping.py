@@ -16,7 +16,8 @@ loads). The training record (env, agents, options, seed, commands, wall time) co
 ``run.json`` next to the model, which ``sb3_mavsn.train`` writes; without one (a checkpoint, or
 a run of an older version), give ``--command`` (the ``python -m sb3_mavsn.train ...`` line, read
 with that command's parser) and ``--wall-time``. When given, ``--command`` replaces the
-``run.json`` record and ``--wall-time`` its wall time.
+``run.json`` record's command line and what it names (env, agents, options; the imitation
+rounds recorded there are kept), and ``--wall-time`` its wall time.
 """
 
 from __future__ import annotations
@@ -225,7 +226,8 @@ def ship(
         raise ValueError(f"--wall-time is {wall_time!r}; expected seconds >= 0")
     model = cast(BaseAlgorithm, load_model(model_path, trust=True))
     folder = os.path.dirname(os.path.abspath(model_path))
-    record = record_from_command(command, wall_time) if command else read_run_record(folder)
+    recorded = read_run_record(folder)
+    record = {**(recorded or {}), **record_from_command(command, wall_time)} if command else recorded
     if record is None:
         raise ValueError(f"no {RUN_RECORD} next to {model_path!r}; give --command and --wall-time")
     if wall_time is not None:
