@@ -33,6 +33,8 @@ def parse_options(pairs: Sequence[str]) -> dict[str, object]:
     return options
 
 
-def format_options(options: Mapping[str, object]) -> list[str]:
-    """Env options as ``KEY=VALUE`` words that :func:`parse_options` reads back (JSON for non-text values)."""
-    return [f"{key}={value if isinstance(value, str) else json.dumps(value)}" for key, value in options.items()]
+def set_flags(options: Mapping[str, object]) -> str:
+    """Env options as the commands' `` --set KEY=VALUE ...`` that :func:`parse_options` reads back
+    (JSON for values other than text; empty without options)."""
+    words = [f"{key}={v if isinstance(v, str) else json.dumps(v, separators=(',', ':'))}" for key, v in options.items()]
+    return " --set " + " ".join(words) if words else ""

@@ -112,9 +112,7 @@ class PolicyController:
     :param env_id: with a ``.zip`` path: the id (and ``options``) whose spaces the file is read for.
     """
 
-    def __init__(
-        self, model: object, deterministic: bool = False, env_id: str = "MAVSN-v0", **options: object
-    ) -> None:
+    def __init__(self, model: object, deterministic: bool = False, env_id: str = "MAVSN-v0", **options: object) -> None:
         if isinstance(model, str | os.PathLike):
             from sb3_mavsn.models import load_model
 

@@ -271,6 +271,8 @@ def run_tasks(
     :param video: a folder that gets each episode's video (the env must render ``rgb_array`` frames).
     """
     config = env.config  # type: ignore[attr-defined]
+    if video is not None and env.render_mode != "rgb_array":  # type: ignore[attr-defined]
+        raise ValueError("video needs an env made with render_mode='rgb_array'")
     if diagnoses is not None:
         env.enable_trace()  # type: ignore[attr-defined]
     n = config.num_agents
@@ -280,8 +282,6 @@ def run_tasks(
         if video is None:
             success, steps = run_episode(env, controller, index, seed + index)
         else:
-            if env.render_mode != "rgb_array":  # type: ignore[attr-defined]
-                raise ValueError("video needs an env made with render_mode='rgb_array'")
             with VideoWriter(os.path.join(video, episode_video_name(config.objects, n, index))) as writer:
                 success, steps = run_episode(env, controller, index, seed + index, writer.add)
         if diagnoses is not None:

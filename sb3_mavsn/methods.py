@@ -21,7 +21,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from types import MappingProxyType
 
-from sb3_mavsn.cli import format_options
+from sb3_mavsn.cli import set_flags
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.evaluate import ControllerSpec, check_model_fits
 from sb3_mavsn.models import PRETRAINED_MODEL
@@ -125,11 +125,6 @@ class Method:
             raise ValueError(f"{self.slug}: its {suite} weights {path!r} do not fit {env_id}: {exc}") from None
         return spec
 
-    def set_flags(self) -> str:
-        """The method's env options as the commands' ``--set`` flags (empty without options)."""
-        words = format_options(self.options)
-        return " --set " + " ".join(words) if words else ""
-
     @property
     def trainable(self) -> bool:
         """Whether ``python -m sb3_mavsn.train --method`` can train it (a learned method the project can build)."""
@@ -157,7 +152,7 @@ class Method:
         if self.controller is not None:
             return (
                 f"method {self.slug!r} is the {self.controller!r} controller and learns nothing; "
-                f"evaluate it with python -m sb3_mavsn.evaluate --controller {self.controller}{self.set_flags()}"
+                f"evaluate it with python -m sb3_mavsn.evaluate --controller {self.controller}{set_flags(self.options)}"
             )
         if self.gap is not None:
             return f"method {self.slug!r} cannot be trained yet: {self.gap}"

@@ -101,7 +101,7 @@ def reproduce(
         if kept is not None:
             out[slug] = kept
             if log is not None:
-                log(f"reused {os.path.join(folder, ROWS, slug + '.json')} (same settings; --fresh evaluates again)")  # type: ignore[arg-type]
+                log(f"reused {_row_path(folder, slug)} (same settings; --fresh evaluates again)")  # type: ignore[arg-type]
             continue
         options = {**method(slug).options, **overrides}
         records = evaluate(
@@ -112,7 +112,7 @@ def reproduce(
         if folder is not None:
             os.makedirs(os.path.join(folder, ROWS), exist_ok=True)
             body = json.dumps({"key": key, "cells": out[slug]}, indent=1, allow_nan=False).encode()
-            atomic_write_bytes(os.path.join(folder, ROWS, f"{slug}.json"), body)
+            atomic_write_bytes(_row_path(folder, slug), body)
     return out
 
 
@@ -150,11 +150,16 @@ def _sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
+def _row_path(folder: str, slug: str) -> str:
+    """Where ``folder`` keeps the row of ``slug``."""
+    return os.path.join(folder, ROWS, f"{slug}.json")
+
+
 def _kept_row(folder: str | None, slug: str, key: dict[str, object]) -> Cells | None:
     """The row kept in ``folder`` when it was made with ``key``, else ``None``."""
     if folder is None:
         return None
-    path = os.path.join(folder, ROWS, f"{slug}.json")
+    path = _row_path(folder, slug)
     try:
         body = json.loads(Path(path).read_text())
     except (OSError, json.JSONDecodeError):

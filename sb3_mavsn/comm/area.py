@@ -79,6 +79,4 @@ def receivers(positions: np.ndarray, yaws: np.ndarray, sender: int) -> list[int]
         raise ValueError(f"sender {sender!r} is out of range 0..{len(positions) - 1}")
     sx, sz = positions[sender]
     area = view_triangle(sx, sz, float(yaws[sender]))  # once per sender, as in_comm_area draws it
-    return [
-        a for a in range(len(positions)) if a != sender and distance_to_triangle(positions[a], area) <= COMM_MARGIN
-    ]
+    return [a for a in range(len(positions)) if a != sender and distance_to_triangle(positions[a], area) <= COMM_MARGIN]

@@ -50,17 +50,17 @@ class ObservationBuilder:
             common = {"last_action": _one_hot_action(know.last_action), "targets": _remaining_targets(sim, know)}
             pose = sim.poses[a]
             x, z = sim.position(a)
+            pose_vec = self._poses.encode(x, z, pose.yaw, pose.horizon)
             if cfg.observation == "rgb":
                 rgb = sim.view(a, rgb=True).rgb
                 out[name] = {"rgb": np.ascontiguousarray(rgb.transpose(2, 0, 1)), **common}
                 if "pose" in self.space.spaces:
-                    out[name]["pose"] = self._poses.encode(x, z, pose.yaw, pose.horizon)
+                    out[name]["pose"] = pose_vec
                 continue
             fused = central if central is not None else know.fused if cfg.sharing == "comm" else know.own
             cam_h = sim.scene.camera_height
             keys = know.keys.compute(fused, know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
             pooled = np.concatenate([fused.pooled(_POOL_BLOCK), max_pool(keys, _POOL_BLOCK)], axis=0)
-            pose_vec = self._poses.encode(x, z, pose.yaw, pose.horizon)
             out[name] = {"map": pooled, "pose": pose_vec, **common}
         return out
 

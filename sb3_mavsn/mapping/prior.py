@@ -211,8 +211,14 @@ def graph_from_scene_list(
     for scene in scenes:
         _count_scene(counts, scene, float(near_distance))
         names.append(scene.name)
-    attrs = {"source": "scenes", "scenes": len(names), "near_distance": float(near_distance),
-             "min_count": min_count, "min_weight": float(min_weight), "top_k": top_k}
+    attrs = {
+        "source": "scenes",
+        "scenes": len(names),
+        "near_distance": float(near_distance),
+        "min_count": min_count,
+        "min_weight": float(min_weight),
+        "top_k": top_k,
+    }
     return _graph_from_counts(counts, min_count, float(min_weight), top_k, attrs)
 
 
@@ -455,8 +461,10 @@ def graph_from_savn_adjacency(
         elif name in drop:
             nodes[name] = ()
         else:
-            raise ValueError(f"objects.txt line {number}: unknown category {name!r} (not in the catalog, "
-                             f"the THOR v1 rename map or the drop list)")
+            raise ValueError(
+                f"objects.txt line {number}: unknown category {name!r} (not in the catalog, "
+                f"the THOR v1 rename map or the drop list)"
+            )
     rows = list(csv.reader(io.StringIO((folder / "edges.csv").read_text(encoding="utf-8"))))
     if not rows or [cell.strip() for cell in rows[0]] != ["source", "target"]:
         raise ValueError("malformed edges.csv: the first row must be the header 'source,target'")
@@ -501,8 +509,7 @@ def _check_graph(graph: Any, where: str) -> nx.Graph:
             raise ValueError(f"{edge} has count {count!r}; expected a non-negative integer")
         relations = data.get("relations")
         if not isinstance(relations, dict) or not all(
-            isinstance(k, str) and is_int(v) and v >= 0
-            for k, v in relations.items()
+            isinstance(k, str) and is_int(v) and v >= 0 for k, v in relations.items()
         ):
             raise ValueError(f"{edge} has relations {relations!r}; expected a map kind -> non-negative integer")
         if set(data) - {"weight", "count", "relations"}:
@@ -543,8 +550,10 @@ def _from_json(raw: bytes, where: str) -> nx.Graph:
             raise ValueError(f"{where}: nodes[{i}] is {node!r}, expected {{'id': <category>}}")
         graph.add_node(node["id"])
     for i, edge in enumerate(edges):
-        if not isinstance(edge, dict) or not isinstance(edge.get("source"), str) or not isinstance(
-            edge.get("target"), str
+        if (
+            not isinstance(edge, dict)
+            or not isinstance(edge.get("source"), str)
+            or not isinstance(edge.get("target"), str)
         ):
             raise ValueError(f"{where}: edges[{i}] is {edge!r}, expected string 'source' and 'target'")
         attrs = {k: v for k, v in edge.items() if k not in ("source", "target")}
@@ -561,8 +570,9 @@ def _to_graphml(graph: nx.Graph) -> bytes:
     encoded = nx.Graph(format_version=PRIOR_FORMAT_VERSION, attributes=json.dumps(graph.graph, sort_keys=True))
     encoded.add_nodes_from(graph.nodes)
     for a, b, d in graph.edges(data=True):
-        encoded.add_edge(a, b, weight=float(d["weight"]), count=int(d["count"]),
-                         relations=json.dumps(d["relations"], sort_keys=True))
+        encoded.add_edge(
+            a, b, weight=float(d["weight"]), count=int(d["count"]), relations=json.dumps(d["relations"], sort_keys=True)
+        )
     return ("\n".join(nx.generate_graphml(encoded)) + "\n").encode("utf-8")
 
 
@@ -574,8 +584,9 @@ def _from_graphml(path: Path, where: str) -> nx.Graph:
     if type(encoded) is not nx.Graph:
         raise ValueError(f"{where}: expected an undirected simple graph, got {type(encoded).__name__}")
     if encoded.graph.get("format_version") != PRIOR_FORMAT_VERSION:
-        raise ValueError(f"{where}: format_version {encoded.graph.get('format_version')!r}, "
-                         f"expected {PRIOR_FORMAT_VERSION}")
+        raise ValueError(
+            f"{where}: format_version {encoded.graph.get('format_version')!r}, expected {PRIOR_FORMAT_VERSION}"
+        )
     try:
         graph = nx.Graph(**json.loads(encoded.graph.get("attributes", "{}")))
         graph.add_nodes_from(encoded.nodes)

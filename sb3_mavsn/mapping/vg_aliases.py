@@ -40,8 +40,17 @@ _VG_NAMES: dict[str, tuple[str, ...]] = {
     "Chair": ("chair", "dining chair", "kitchen chair", "desk chair", "office chair"),
     "Stool": ("stool", "bar stool", "barstool", "step stool"),
     "ShelvingUnit": ("shelf", "shelves", "shelving", "shelving unit", "bookshelf", "book shelf", "bookcase"),
-    "GarbageCan": ("trash can", "garbage can", "trashcan", "garbage bin", "trash bin", "wastebasket",
-                   "waste basket", "waste bin", "dustbin"),
+    "GarbageCan": (
+        "trash can",
+        "garbage can",
+        "trashcan",
+        "garbage bin",
+        "trash bin",
+        "wastebasket",
+        "waste basket",
+        "waste bin",
+        "dustbin",
+    ),
     "Sofa": ("sofa", "couch", "loveseat", "love seat", "sectional"),
     "ArmChair": ("armchair", "arm chair", "recliner", "easy chair"),
     "CoffeeTable": ("coffee table", "cocktail table"),
@@ -136,13 +145,59 @@ DEFAULT_VG_ALIASES: Mapping[str, tuple[str, ...]] = MappingProxyType(_aliases())
 """Normalised Visual Genome object name -> the catalog categories it stands for."""
 
 _PREDICATES: dict[str, tuple[str, ...]] = {
-    "on": ("on", "on top of", "sitting on", "sitting on top of", "sitting atop", "atop", "lying on", "laying on",
-           "resting on", "standing on", "placed on", "set on", "sitting on a", "on a"),
-    "in": ("in", "inside", "inside of", "sitting in", "lying in", "laying in", "stored in", "in a", "contains",
-           "containing", "filled with", "full of"),
-    "near": ("near", "next to", "beside", "by", "close to", "behind", "in front of", "under", "underneath", "below",
-             "beneath", "above", "over", "against", "leaning against", "along", "on side of", "on the side of",
-             "near a", "next to a", "by a"),
+    "on": (
+        "on",
+        "on top of",
+        "sitting on",
+        "sitting on top of",
+        "sitting atop",
+        "atop",
+        "lying on",
+        "laying on",
+        "resting on",
+        "standing on",
+        "placed on",
+        "set on",
+        "sitting on a",
+        "on a",
+    ),
+    "in": (
+        "in",
+        "inside",
+        "inside of",
+        "sitting in",
+        "lying in",
+        "laying in",
+        "stored in",
+        "in a",
+        "contains",
+        "containing",
+        "filled with",
+        "full of",
+    ),
+    "near": (
+        "near",
+        "next to",
+        "beside",
+        "by",
+        "close to",
+        "behind",
+        "in front of",
+        "under",
+        "underneath",
+        "below",
+        "beneath",
+        "above",
+        "over",
+        "against",
+        "leaning against",
+        "along",
+        "on side of",
+        "on the side of",
+        "near a",
+        "next to a",
+        "by a",
+    ),
 }
 
 DEFAULT_VG_PREDICATES: Mapping[str, str] = MappingProxyType(
@@ -150,27 +205,43 @@ DEFAULT_VG_PREDICATES: Mapping[str, str] = MappingProxyType(
 )
 """Normalised Visual Genome predicate -> relation kind (``"on"``, ``"in"`` or ``"near"``)."""
 
-THOR_V1_NAMES: Mapping[str, tuple[str, ...]] = MappingProxyType({
-    "AppleSlice": ("Apple",),
-    "BowlDirty": ("Bowl",),
-    "BowlFilled": ("Bowl",),
-    "BreadSliced": ("Bread",),
-    "ButterKnife": ("Knife",),
-    "EggFried": ("Egg",),
-    "EggShell": ("Egg",),
-    "Lamp": _LAMPS,
-    "LettuceSliced": ("Lettuce",),
-    "MugFilled": ("Mug",),
-    "PotatoSliced": ("Potato",),
-    "SportsEquipment": ("BaseballBat", "BasketBall", "TennisRacket"),
-    "StoveKnob": ("StoveBurner",),
-    "TableTop": _TABLES,
-    "TomatoSliced": ("Tomato",),
-})
+THOR_V1_NAMES: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {
+        "AppleSlice": ("Apple",),
+        "BowlDirty": ("Bowl",),
+        "BowlFilled": ("Bowl",),
+        "BreadSliced": ("Bread",),
+        "ButterKnife": ("Knife",),
+        "EggFried": ("Egg",),
+        "EggShell": ("Egg",),
+        "Lamp": _LAMPS,
+        "LettuceSliced": ("Lettuce",),
+        "MugFilled": ("Mug",),
+        "PotatoSliced": ("Potato",),
+        "SportsEquipment": ("BaseballBat", "BasketBall", "TennisRacket"),
+        "StoveKnob": ("StoveBurner",),
+        "TableTop": _TABLES,
+        "TomatoSliced": ("Tomato",),
+    }
+)
 """THOR v1 type name (SAVN's ``objects.txt``) -> the catalog categories it became."""
 
-THOR_V1_DROPPED: frozenset[str] = frozenset({
-    "Blinds", "Cabinet", "Container", "ContainerFull", "Dirt", "LightSwitch", "Mirror", "Omelette", "Painting",
-    "PaintingHanger", "Sandwich", "ShowerDoor", "TowelHolder", "VacuumCleaner",
-})
+THOR_V1_DROPPED: frozenset[str] = frozenset(
+    {
+        "Blinds",
+        "Cabinet",
+        "Container",
+        "ContainerFull",
+        "Dirt",
+        "LightSwitch",
+        "Mirror",
+        "Omelette",
+        "Painting",
+        "PaintingHanger",
+        "Sandwich",
+        "ShowerDoor",
+        "TowelHolder",
+        "VacuumCleaner",
+    }
+)
 """THOR v1 type names with no catalog counterpart: dropped (with their edges) on purpose."""

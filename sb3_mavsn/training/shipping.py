@@ -39,7 +39,7 @@ import torch
 from stable_baselines3.common.base_class import BaseAlgorithm
 
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.cli import format_options, run_cli
+from sb3_mavsn.cli import run_cli, set_flags
 from sb3_mavsn.models import PRETRAINED, PRETRAINED_MODEL, load_model
 from sb3_mavsn.safe_load import policy_file_bytes, policy_from_payload
 from sb3_mavsn.training.train import RUN_RECORD, read_command, read_run_record
@@ -198,10 +198,7 @@ def _loading(target: str, record: dict[str, Any]) -> list[str]:
     package = PRETRAINED_MODEL.parents[2]  # sb3_mavsn/
     inside = Path(target).resolve().is_relative_to(package)
     shown = os.path.relpath(Path(target).resolve(), package.parent) if inside else target
-    flags = " ".join(format_options(record["options"]))
-    command = f"python -m sb3_mavsn.evaluate --model {shown} --env {record['env']}" + (
-        f" --set {flags}" if flags else ""
-    )
+    command = f"python -m sb3_mavsn.evaluate --model {shown} --env {record['env']}{set_flags(record['options'])}"
     where = " (from the repository root)" if inside else ""
     method = (
         f", or as its method: `python -m sb3_mavsn.reproduce TABLE --rows {record['method']}`"

@@ -404,9 +404,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 @dataclass(frozen=True)
 class Command:
-    """A train command line read as the command runs it: its arguments with ``--method`` expanded,
-    the recipe's hyperparameters (``None`` without ``--method``: from ``--config``) and the env options."""
+    """A train command line read as the command runs it: the words as typed (the quick start's for
+    none), its arguments with ``--method`` expanded, the recipe's hyperparameters (``None`` without
+    ``--method``: from ``--config``) and the env options."""
 
+    argv: list[str]
     args: argparse.Namespace
     hyperparameters: dict[str, Any] | None
     options: dict[str, Any]
@@ -429,7 +431,7 @@ def read_command(argv: Sequence[str]) -> Command:
     options = parse_options(args.set)
     if args.method is None:
         args.out = args.out or DEFAULT_OUT
-        return Command(args, None, options)
+        return Command(argv, args, None, options)
     from sb3_mavsn.methods import RECIPE_ARGUMENTS, SUITES, method
 
     chosen = method(args.method)
@@ -451,14 +453,13 @@ def read_command(argv: Sequence[str]) -> Command:
     args.out = args.out or os.path.join("runs", f"{chosen.slug}-{suite}")
     if args.resume:
         args.imitate_decisions = 0
-    return Command(args, chosen.hyperparameters(), {**chosen.options, **options})
+    return Command(argv, args, chosen.hyperparameters(), {**chosen.options, **options})
 
 
 def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     command = read_command(argv)
     args, hyperparameters, options = command.args, command.hyperparameters, command.options
-    argv = argv or list(QUICKSTART_ARGUMENTS)
     if args.final_eval_episodes < 0:
         raise ValueError(f"--final-eval-episodes is {args.final_eval_episodes}; expected 0 (none) or more")
     start = time.monotonic()
@@ -481,7 +482,7 @@ def main(argv: list[str] | None = None) -> int:
                 eval_every=args.eval_every,
                 eval_episodes=args.eval_episodes,
                 options=options,
-                command=shlex.join(["python", "-m", "sb3_mavsn.train", *argv]),
+                command=shlex.join(["python", "-m", "sb3_mavsn.train", *command.argv]),
                 imitate_decisions=args.imitate_decisions,
                 imitate_rounds=args.imitate_rounds,
                 imitate_epochs=args.imitate_epochs,

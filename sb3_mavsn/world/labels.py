@@ -27,8 +27,9 @@ LABEL_NAMES: tuple[str, ...] = STRUCTURE_LABELS + CATEGORY_NAMES
 NUM_LABELS = len(LABEL_NAMES)
 
 CATALOG_DIGEST: str = hashlib.sha256(
-    repr([LABEL_NAMES] + [(c.name, c.color, c.color_jitter, c.texture, c.size_min, c.size_max) for c in CATEGORIES])
-    .encode()
+    repr(
+        [LABEL_NAMES] + [(c.name, c.color, c.color_jitter, c.texture, c.size_min, c.size_max) for c in CATEGORIES]
+    ).encode()
 ).hexdigest()[:16]
 """Fingerprint of what a segmenter learns: the labels, and every category's looks and sizes.
 Stored beside trained weights, so that weights made for another catalog version are refused."""
