@@ -11,13 +11,14 @@ the method's own env options, on the same test tasks for every method and N. Row
 weights are printed as missing, with the reason, not dropped. Below each row the paper's
 figures, ``(paper)``. ``--set KEY=VALUE`` options go on top of every row's options (e.g.
 ``max_steps=20`` for a quick run). Written atomically to ``--out`` (default
-``runs/reproduce/<table>``): ``table.csv`` (one line per method, objects set, N and metric, ours
-and the paper's), ``table.json`` (what ``--json`` prints) and ``table.png`` (SR, SPL and EI
-against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note). Each row
-is also kept in ``rows/<slug>.json`` as soon as it is evaluated, with what it depends on (tasks,
-seed, options, the package version, the SHA-256 of the row's weights and of the shipped
-segmenter and codec); a later run with the same settings reuses it (one line on stderr says so),
-so a long table survives being stopped. ``--rows SLUG ...`` evaluates those rows afresh and
+``runs/reproduce/<suite>``): ``<table>.csv`` (one line per method, objects set, N and metric,
+ours and the paper's), ``<table>.json`` (what ``--json`` prints) and ``<table>.png`` (SR, SPL
+and EI against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note).
+Each row is also kept in ``rows/<slug>.json`` as soon as it is evaluated, with what it depends
+on (suite, tasks, seed, options, the package version, the SHA-256 of the row's weights and of
+the shipped segmenter and codec); a later run with the same settings reuses it (one line on
+stderr says so), so a long table survives being stopped, and Tables I and III, both on rooms,
+share their ``ours`` row. ``--rows SLUG ...`` evaluates those rows afresh and
 reuses the others when kept (else shows them as missing); ``--fresh`` reuses nothing. The key
 does not see code changes within a version: use ``--fresh`` after changing the package.
 """
@@ -125,14 +126,14 @@ def row_key(
     seed: int,
     overrides: dict[str, object],
 ) -> dict[str, object]:
-    """What one row's figures depend on: the table, tasks, seed, env options, the package version
+    """What one row's figures depend on: the suite, tasks, seed, env options, the package version
     and the SHA-256 of the row's weights and of the shipped segmenter and map codec. (Code changes
     within a version are not seen: evaluate again with ``--fresh`` after changing the package.)"""
     row = method(slug)
     weights = row.weights_for(entry.suite)
     options = {**row.options, **overrides}
     return {
-        "table": entry.name,
+        "suite": entry.suite,
         "method": slug,
         "agents": [int(n) for n in agents],
         "objects": list(objects),
@@ -277,7 +278,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--objects", nargs="+", default=["known", "unknown"], choices=["known", "unknown"])
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1, help="processes the tasks are split over (same results)")
-    parser.add_argument("--out", default=None, help="results folder (default runs/reproduce/<table>)")
+    parser.add_argument("--out", default=None, help="results folder (default runs/reproduce/<suite>)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options on top of every row's")
     parser.add_argument(
@@ -295,7 +296,7 @@ def main(argv: list[str] | None = None) -> int:
         raise ValueError(f"--workers {args.workers} is out of range; expected 1..64")
     agents, objects = sorted(set(args.agents)), list(dict.fromkeys(args.objects))
     overrides = parse_options(args.set)
-    folder = args.out or os.path.join("runs", "reproduce", entry.name)
+    folder = args.out or os.path.join("runs", "reproduce", entry.suite)
     skipped: dict[str, str] = {}
     cells = reproduce(
         entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, folder, args.rows, skipped,
@@ -310,14 +311,15 @@ def main(argv: list[str] | None = None) -> int:
         print(f"{entry.caption}: {SUITES[entry.suite]}, {args.episodes} test tasks per cell, seed {args.seed}, in %")
         print(format_table(entry, cells, agents, skipped))
     os.makedirs(folder, exist_ok=True)
-    atomic_write_bytes(os.path.join(folder, "table.json"), text.encode())
-    atomic_write_bytes(os.path.join(folder, "table.csv"), csv_bytes(entry, cells))
+    name = os.path.join(folder, entry.name)
+    atomic_write_bytes(f"{name}.json", text.encode())
+    atomic_write_bytes(f"{name}.csv", csv_bytes(entry, cells))
     png = figure_bytes(entry, cells, agents)
     if png is None:
-        print("note: matplotlib is not installed, so no table.png (pip install 'sb3-mavsn[plots]')", file=info)
+        print(f"note: matplotlib is not installed, so no {entry.name}.png (pip install 'sb3-mavsn[plots]')", file=info)
     else:
-        atomic_write_bytes(os.path.join(folder, "table.png"), png)
-    print(f"wrote {os.path.join(folder, 'table.csv')}, table.json{'' if png is None else ' and table.png'}", file=info)
+        atomic_write_bytes(f"{name}.png", png)
+    print(f"wrote {name}.csv, {entry.name}.json{'' if png is None else f' and {entry.name}.png'}", file=info)
     return 0
 
 

@@ -154,9 +154,9 @@ def test_reproduce_prints_the_table_and_writes_csv_json_and_figure(
         assert f"| Known objects | {method(slug).name} (paper) |" in out
     missing = [line for line in out.splitlines() if "| missing | missing |" in line]
     assert len(missing) == 3  # w/o SemMap., w/o SP., w/o HieDec.: no weights
-    assert {p.name for p in out_dir.iterdir()} == {"table.csv", "table.json", "table.png", "rows"}
-    assert (out_dir / "table.png").read_bytes().startswith(b"\x89PNG")
-    with open(out_dir / "table.csv") as fh:
+    assert {p.name for p in out_dir.iterdir()} == {"table3.csv", "table3.json", "table3.png", "rows"}
+    assert (out_dir / "table3.png").read_bytes().startswith(b"\x89PNG")
+    with open(out_dir / "table3.csv") as fh:
         rows = list(csv.DictReader(fh))
     assert len(rows) == 4 * 2 * 3 and {r["method"] for r in rows} == set(TABLES["table3"].rows)
 
@@ -167,9 +167,9 @@ def test_reproduce_json_is_one_object_in_the_schema(
     monkeypatch.setitem(sys.modules, "matplotlib", None)  # without matplotlib: no figure, a note on stderr
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--json"]) == 0
     captured = capsys.readouterr()
-    assert "matplotlib is not installed" in captured.err and not (tmp_path / "table.png").exists()
+    assert "matplotlib is not installed" in captured.err and not (tmp_path / "table3.png").exists()
     body = json.loads(captured.out)
-    assert body == json.loads((tmp_path / "table.json").read_text())
+    assert body == json.loads((tmp_path / "table3.json").read_text())
     assert set(body) == {"table", "suite", "episodes", "seed", "cells"}
     assert (body["table"], body["suite"], body["episodes"], body["seed"]) == ("table3", "rooms", 1, 0)
     assert list(body["cells"]) == list(TABLES["table3"].rows)
@@ -225,6 +225,9 @@ def test_rows_are_kept_and_reused_only_for_the_same_settings(
     assert calls == ["MAVSN-v0"] * 2  # --fresh: evaluated again
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1", "--rows", "ours"]) == 0
     assert calls == ["MAVSN-v0"] * 3  # a row named by --rows is evaluated afresh
+    assert run_cli(main, ["table1", *TINY, "--out", str(tmp_path), "--seed", "1", "--rows", "frontier"]) == 0
+    assert calls == ["MAVSN-v0"] * 4  # Table I on the same suite: ours reused from Table III, frontier evaluated
+    assert f"reused {tmp_path / 'rows' / 'ours.json'} (same settings" in capsys.readouterr().err
 
 
 def test_only_the_named_rows_are_evaluated(
