@@ -91,7 +91,7 @@ def reproduce(
     why = {} if skipped is None else skipped
     out: dict[str, Cells] = {}
     for slug, spec in specs.items():
-        key = row_key(entry, slug, agents, objects, episodes, seed, overrides)
+        key = row_key(entry.suite, slug, agents, objects, episodes, seed, overrides)
         named = only is not None and slug in only
         kept = None if fresh or named else _kept_row(folder, slug, key)
         if spec is None or (kept is None and only is not None and not named):
@@ -118,7 +118,7 @@ def reproduce(
 
 
 def row_key(
-    entry: Table,
+    suite: str,
     slug: str,
     agents: Sequence[int],
     objects: Sequence[str],
@@ -130,10 +130,10 @@ def row_key(
     and the SHA-256 of the row's weights and of the shipped segmenter and map codec. (Code changes
     within a version are not seen: evaluate again with ``--fresh`` after changing the package.)"""
     row = method(slug)
-    weights = row.weights_for(entry.suite)
+    weights = row.weights_for(suite)
     options = {**row.options, **overrides}
     return {
-        "suite": entry.suite,
+        "suite": suite,
         "method": slug,
         "agents": [int(n) for n in agents],
         "objects": list(objects),
