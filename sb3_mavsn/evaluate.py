@@ -175,9 +175,10 @@ def evaluate(
     workers: int = 1,
     diagnoses: list[EpisodeDiagnosis] | None = None,
     video: str | None = None,
+    single: bool = True,
     **options: object,
 ) -> list[EpisodeRecord]:
-    """Run every (objects, N) cell on the same tasks; N = 1 always runs (EI needs it).
+    """Run every (objects, N) cell on the same tasks; N = 1 too, unless ``single`` is false (EI needs it).
 
     :param workers: processes the tasks of a cell are split over. Every episode's seed depends on
         its task only, so the records equal those of ``workers=1``; the factory must then pickle
@@ -195,7 +196,7 @@ def evaluate(
         except OSError as exc:
             raise ValueError(f"video folder {video!r} cannot be made: {exc}") from None
     records = []
-    counts = sorted({1, *agents})
+    counts = sorted({1, *agents} if single else set(agents))
     pool = None
     if workers > 1:
         context = multiprocessing.get_context("spawn")
@@ -293,7 +294,8 @@ def run_tasks(
 
 
 def summarise(records: Sequence[EpisodeRecord], agents: Sequence[int]) -> dict[str, dict[int, dict[str, float]]]:
-    """SR, SPL and EI (fractions) per objects set and N."""
+    """SR, SPL and EI (fractions) per objects set and N: NaN for a cell without episodes, and EI
+    NaN too when some of its tasks have no N = 1 episode (kept cells may come without it)."""
     out: dict[str, dict[int, dict[str, float]]] = {}
     for objects_set in sorted({r.objects for r in records}):
         rows = [r for r in records if r.objects == objects_set]
@@ -301,12 +303,16 @@ def summarise(records: Sequence[EpisodeRecord], agents: Sequence[int]) -> dict[s
         out[objects_set] = {}
         for n in agents:
             cell = [r for r in rows if r.num_agents == n]
-            ones = [single[r.task_index] for r in cell]
+            if not cell:
+                out[objects_set][n] = {**dict.fromkeys(("SR", "SPL", "EI"), float("nan")), "episodes": 0}
+                continue
+            paired = n > 1 and all(r.task_index in single for r in cell)
+            ones = [single[r.task_index] for r in cell] if paired else []
             out[objects_set][n] = {
                 "SR": success_rate([r.success for r in cell]),
                 "SPL": spl([r.success for r in cell], [r.optimal for r in cell], [r.steps for r in cell]),
                 "EI": float("nan")
-                if n == 1
+                if not paired
                 else efficiency_improvement(
                     [r.success for r in cell],
                     [r.steps for r in cell],

@@ -14,13 +14,16 @@ figures, ``(paper)``. ``--set KEY=VALUE`` options go on top of every row's optio
 ``runs/reproduce/<suite>``): ``<table>.csv`` (one line per method, objects set, N and metric,
 ours and the paper's), ``<table>.json`` (what ``--json`` prints) and ``<table>.png`` (SR, SPL
 and EI against N per method; needs matplotlib, the ``plots`` extra, else skipped with a note).
-Each row is also kept in ``rows/<slug>.json`` as soon as it is evaluated, with what it depends
-on (suite, tasks, seed, options, the package version, the SHA-256 of the row's weights and of
-the shipped segmenter and codec); a later run with the same settings reuses it (one line on
-stderr says so), so a long table survives being stopped, and Tables I and III, both on rooms,
-share their ``ours`` row. ``--rows SLUG ...`` evaluates those rows afresh and
-reuses the others when kept (else shows them as missing); ``--fresh`` reuses nothing. The key
-does not see code changes within a version: use ``--fresh`` after changing the package.
+Each (row, objects set, N) cell is also kept, with its episodes, in
+``rows/<slug>/<objects>-N<n>-<digest>.json`` as soon as it is evaluated, with what it depends on
+(suite, tasks, seed, options, the package version, the SHA-256 of the row's weights and of the
+shipped segmenter and codec); a later run with the same settings reuses it (one line on stderr per
+row says so), so a long table survives being stopped, can be built a few cells at a time
+(``--agents 1 3 --objects known`` now, ``--objects unknown`` later, then the whole table from what
+is kept), and Tables I and III, both on rooms, share their ``ours`` cells. ``--rows SLUG ...``
+evaluates only those rows' cells that are not kept and shows the other rows' kept cells (the rest
+as missing); ``--fresh`` reuses nothing. The key does not see code changes within a version: use ``--fresh`` after
+changing the package.
 """
 
 from __future__ import annotations
@@ -35,13 +38,14 @@ import math
 import os
 import sys
 from collections.abc import Callable, Sequence
+from dataclasses import asdict
 from pathlib import Path
 
 import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.comm.autoencoder import DEFAULT_WEIGHTS as CODEC_WEIGHTS
-from sb3_mavsn.evaluate import evaluate, summarise, table_header
+from sb3_mavsn.evaluate import EpisodeRecord, evaluate, summarise, table_header
 from sb3_mavsn.methods import SUITES, TABLES, Table, method, table
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS as SEGMENTER_WEIGHTS
 
@@ -51,7 +55,7 @@ Cells = dict[str, dict[str, dict[str, float | None]]]
 
 
 ROWS = "rows"
-"""The sub-folder of ``--out`` that keeps each evaluated row (``<slug>.json``), written as soon as the row is done."""
+"""The sub-folder of ``--out`` that keeps each evaluated cell (``<slug>/<objects>-N<n>-<digest>.json``)."""
 
 
 def reproduce(
@@ -69,18 +73,19 @@ def reproduce(
     log: Callable[[str], None] | None = None,
     **overrides: object,
 ) -> dict[str, Cells]:
-    """Every row's cells in percent (all ``None`` for a row that is not evaluated).
+    """Every row's cells in percent (``None`` for a cell that is not evaluated).
 
     Every row's controller is built first, with ``overrides``, so that bad options and weights
-    that do not fit the suite fail before any episode runs.
+    that do not fit the suite fail before any episode runs. Each cell's episodes run on their own
+    (N = 1 too, which EI needs) and are kept at once, so a stopped run loses one cell at most.
 
-    :param folder: where each evaluated row is kept (``folder/rows/<slug>.json``, with what made
-        it: :func:`row_key`); a later call with the same key reuses it instead of evaluating again,
-        so a long table can be stopped and resumed, or built row by row.
-    :param only: evaluate these rows (slugs) afresh; the others are reused from ``folder`` or left out.
+    :param folder: where each evaluated cell is kept (``folder/rows/<slug>/...``, with what made
+        it: :func:`cell_key`); a later call with the same key reuses it instead of evaluating again,
+        so a long table can be stopped and resumed, or built a few cells at a time.
+    :param only: evaluate only these rows' (slugs') cells that are not kept; the others show their kept cells.
     :param skipped: when given, gets ``slug -> why`` for every row left without figures.
     :param fresh: evaluate every row, reusing none.
-    :param log: called with one line per reused row.
+    :param log: called with one line per row that reuses kept cells.
     :raises ValueError: for weights that do not fit the suite, bad options or a slug of ``only``
         that is not a row of the table.
     """
@@ -89,54 +94,88 @@ def reproduce(
             raise ValueError(f"row {slug!r} is not in {entry.name}; expected some of {list(entry.rows)}")
     specs = {slug: method(slug).spec(entry.suite, overrides) for slug in entry.rows}
     why = {} if skipped is None else skipped
+    counts = sorted({1, *agents})
     out: dict[str, Cells] = {}
     for slug, spec in specs.items():
-        key = row_key(entry.suite, slug, agents, objects, episodes, seed, overrides)
-        named = only is not None and slug in only
-        kept = None if fresh or named else _kept_row(folder, slug, key)
-        if spec is None or (kept is None and only is not None and not named):
-            reason = "not evaluated in this run (not in --rows, and no row kept with these settings)"
+        evaluating = spec is not None and (only is None or slug in only)
+        records: list[EpisodeRecord] = []
+        reused = 0
+        for objects_set in objects:
+            for n in counts:
+                key = cell_key(entry.suite, slug, objects_set, n, episodes, seed, overrides)
+                kept = None if fresh or spec is None else _kept_cell(folder, key)
+                if kept is not None:
+                    records += kept
+                    reused += 1
+                elif evaluating:
+                    options = {**method(slug).options, **overrides}
+                    cell = evaluate(
+                        SUITES[entry.suite],
+                        spec,
+                        [n],
+                        [objects_set],
+                        episodes,
+                        seed,
+                        progress,
+                        workers,
+                        single=False,
+                        **options,
+                    )
+                    _keep_cell(folder, key, cell)
+                    records += cell
+        if reused and log is not None:
+            log(
+                f"reused {reused} of {len(objects) * len(counts)} cells of {slug} kept in "
+                f"{os.path.join(folder, ROWS, slug)} (same settings; --fresh evaluates again)"  # type: ignore[arg-type]
+            )
+        if not records:
+            reason = "not evaluated in this run (not in --rows, and no cell kept with these settings)"
             why[slug] = method(slug).missing(entry.suite) or reason
-            out[slug] = {o: {str(n): dict.fromkeys(METRICS) for n in agents} for o in objects}
-            continue
-        if kept is not None:
-            out[slug] = kept
-            if log is not None:
-                log(f"reused {_row_path(folder, slug)} (same settings; --fresh evaluates again)")  # type: ignore[arg-type]
-            continue
-        options = {**method(slug).options, **overrides}
-        records = evaluate(
-            SUITES[entry.suite], spec, agents, objects, episodes, seed, progress=progress, workers=workers, **options
-        )
-        summary = summarise(records, agents)
-        out[slug] = {o: {str(n): {k: _percent(summary[o][n][k]) for k in METRICS} for n in agents} for o in objects}
-        if folder is not None:
-            os.makedirs(os.path.join(folder, ROWS), exist_ok=True)
-            body = json.dumps({"key": key, "cells": out[slug]}, indent=1, allow_nan=False).encode()
-            atomic_write_bytes(_row_path(folder, slug), body)
+        out[slug] = _cells(records, objects, agents)
     return out
 
 
-def row_key(
+def _keep_cell(folder: str | None, key: dict[str, object], records: Sequence[EpisodeRecord]) -> None:
+    """Write one cell's episodes to ``folder`` (when given), atomically, under its key."""
+    if folder is None:
+        return
+    path = _cell_path(folder, key)
+    os.makedirs(os.path.dirname(path), exist_ok=True)
+    body = {"key": key, "records": [asdict(r) for r in records]}
+    atomic_write_bytes(path, json.dumps(body, indent=1, allow_nan=False).encode())
+
+
+def _cells(records: Sequence[EpisodeRecord], objects: Sequence[str], agents: Sequence[int]) -> Cells:
+    """SR, SPL and EI in percent per objects set and N from whatever cells ``records`` hold (``None``
+    for a cell without episodes, and for EI without the N = 1 cell on the same objects)."""
+    summary = summarise(records, agents)
+    nothing = {n: dict.fromkeys(METRICS, math.nan) for n in agents}
+    return {
+        o: {str(n): {k: _percent(f[k]) for k in METRICS} for n, f in summary.get(o, nothing).items()} for o in objects
+    }
+
+
+def cell_key(
     suite: str,
     slug: str,
-    agents: Sequence[int],
-    objects: Sequence[str],
+    objects: str,
+    agents: int,
     episodes: int,
     seed: int,
     overrides: dict[str, object],
 ) -> dict[str, object]:
-    """What one row's figures depend on: the suite, tasks, seed, env options, the package version
-    and the SHA-256 of the row's weights and of the shipped segmenter and map codec. (Code changes
-    within a version are not seen: evaluate again with ``--fresh`` after changing the package.)"""
+    """What one cell's episodes depend on: the suite, the row, the objects set and N, the tasks,
+    seed, env options, the package version and the SHA-256 of the row's weights and of the shipped
+    segmenter and map codec. (Code changes within a version are not seen: evaluate again with
+    ``--fresh`` after changing the package.)"""
     row = method(slug)
     weights = row.weights_for(suite)
     options = {**row.options, **overrides}
     return {
         "suite": suite,
         "method": slug,
-        "agents": [int(n) for n in agents],
-        "objects": list(objects),
+        "objects": objects,
+        "agents": int(agents),
         "episodes": int(episodes),
         "seed": int(seed),
         "options": json.loads(json.dumps(dict(sorted(options.items())), default=str)),
@@ -151,21 +190,23 @@ def _sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-def _row_path(folder: str, slug: str) -> str:
-    """Where ``folder`` keeps the row of ``slug``."""
-    return os.path.join(folder, ROWS, f"{slug}.json")
+def _cell_path(folder: str, key: dict[str, object]) -> str:
+    """Where ``folder`` keeps the cell made with ``key`` (the digest tells apart other settings)."""
+    digest = hashlib.sha256(json.dumps(key, sort_keys=True).encode()).hexdigest()[:12]
+    return os.path.join(folder, ROWS, str(key["method"]), f"{key['objects']}-N{key['agents']}-{digest}.json")
 
 
-def _kept_row(folder: str | None, slug: str, key: dict[str, object]) -> Cells | None:
-    """The row kept in ``folder`` when it was made with ``key``, else ``None``."""
+def _kept_cell(folder: str | None, key: dict[str, object]) -> list[EpisodeRecord] | None:
+    """The episodes of the cell kept in ``folder`` when it was made with ``key``, else ``None``."""
     if folder is None:
         return None
-    path = _row_path(folder, slug)
     try:
-        body = json.loads(Path(path).read_text())
-    except (OSError, json.JSONDecodeError):
+        body = json.loads(Path(_cell_path(folder, key)).read_text())
+        if not isinstance(body, dict) or body.get("key") != key:
+            return None
+        return [EpisodeRecord(**r) for r in body["records"]]
+    except (OSError, json.JSONDecodeError, KeyError, TypeError):
         return None
-    return body["cells"] if isinstance(body, dict) and body.get("key") == key else None
 
 
 def _percent(value: float) -> float | None:
@@ -282,7 +323,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of the table")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options on top of every row's")
     parser.add_argument(
-        "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate these rows afresh; others reused or missing"
+        "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate only these rows; others kept or missing"
     )
     parser.add_argument("--fresh", action="store_true", help="evaluate every row, reusing none kept in --out/rows")
     args = parser.parse_args(argv)

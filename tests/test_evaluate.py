@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
@@ -45,6 +46,14 @@ def test_summary_uses_single_agent_runs_for_ei() -> None:
     assert cell["SR"] == 1.0
     assert cell["SPL"] == pytest.approx((8 / 20 + 10 / 30) / 2)
     assert cell["EI"] == pytest.approx((40 - 20) / 40)  # task 1 failed alone, so only task 0 counts
+
+
+def test_summary_of_partial_records_leaves_what_it_cannot_compute_undefined() -> None:
+    records = [EpisodeRecord("known", 2, 0, 20, 1, True, 20, 8), EpisodeRecord("known", 1, 3, 21, 1, True, 9, 9)]
+    summary = summarise(records, [1, 2, 3])["known"]
+    assert summary[2]["SR"] == 1.0 and math.isnan(summary[2]["EI"])  # task 0 has no N = 1 episode
+    assert summary[1]["SR"] == 1.0 and summary[3]["episodes"] == 0
+    assert all(math.isnan(summary[3][k]) for k in ("SR", "SPL", "EI"))
 
 
 def test_frontier_needs_maps_and_subgoals() -> None:

@@ -199,15 +199,18 @@ def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pyte
     assert named in err and "\n" not in err
 
 
-def test_rows_are_kept_and_reused_only_for_the_same_settings(
+def test_cells_are_kept_and_reused_only_for_the_same_settings(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, ours_on_rooms: Path
 ) -> None:
     import sb3_mavsn.reproduce as reproduce_module
 
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
     first = capsys.readouterr().out
-    kept = json.loads((tmp_path / "rows" / "ours.json").read_text())
-    assert kept["key"]["method"] == "ours" and kept["key"]["episodes"] == 1 and len(kept["key"]["weights_sha256"]) == 64
+    kept_files = sorted((tmp_path / "rows" / "ours").iterdir())
+    assert [p.name.rsplit("-", 1)[0] for p in kept_files] == ["known-N1", "known-N2"]
+    kept = json.loads(kept_files[1].read_text())
+    assert kept["key"]["method"] == "ours" and kept["key"]["agents"] == 2 and kept["key"]["episodes"] == 1
+    assert len(kept["key"]["weights_sha256"]) == 64 and len(kept["records"]) == 1
     assert kept["key"]["version"] == sb3_mavsn.__version__ and set(kept["key"]["networks_sha256"]) == {
         "segmenter",
         "codec",
@@ -217,17 +220,47 @@ def test_rows_are_kept_and_reused_only_for_the_same_settings(
     monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: calls.append(a[0]) or real(*a, **k))
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path)]) == 0
     captured = capsys.readouterr()
-    assert calls == [] and captured.out == first  # every evaluated row reused, and said so
-    assert f"reused {tmp_path / 'rows' / 'ours.json'} (same settings" in captured.err
+    assert calls == [] and captured.out == first  # every evaluated cell reused, and said so
+    assert f"reused 2 of 2 cells of ours kept in {tmp_path / 'rows' / 'ours'} (same settings" in captured.err
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1"]) == 0
-    assert calls == ["MAVSN-v0"]  # another seed: evaluated again
+    assert calls == ["MAVSN-v0"] * 2  # another seed: both cells evaluated again
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1", "--fresh"]) == 0
-    assert calls == ["MAVSN-v0"] * 2  # --fresh: evaluated again
+    assert calls == ["MAVSN-v0"] * 4  # --fresh: evaluated again
     assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1", "--rows", "ours"]) == 0
-    assert calls == ["MAVSN-v0"] * 3  # a row named by --rows is evaluated afresh
+    assert calls == ["MAVSN-v0"] * 4  # a row named by --rows evaluates only the cells not kept
+    assert run_cli(main, ["table3", *TINY, "--out", str(tmp_path), "--seed", "1", "--rows", "ours", "--fresh"]) == 0
+    assert calls == ["MAVSN-v0"] * 6
     assert run_cli(main, ["table1", *TINY, "--out", str(tmp_path), "--seed", "1", "--rows", "frontier"]) == 0
-    assert calls == ["MAVSN-v0"] * 4  # Table I on the same suite: ours reused from Table III, frontier evaluated
-    assert f"reused {tmp_path / 'rows' / 'ours.json'} (same settings" in capsys.readouterr().err
+    assert calls == ["MAVSN-v0"] * 8  # Table I on the same suite: ours reused from Table III, frontier evaluated
+    assert "reused 2 of 2 cells of ours" in capsys.readouterr().err
+
+
+def test_a_table_is_built_from_cells_kept_by_earlier_runs(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sb3_mavsn.reproduce as reproduce_module
+
+    quick = ["--episodes", "2", "--set", "max_steps=20", "--out", str(tmp_path), "--json"]
+    one = ["table1", "--rows", "frontier", "--objects", "known", *quick]
+    assert run_cli(main, [*one, "--agents", "1", "2"]) == 0
+    assert run_cli(main, [*one, "--agents", "3"]) == 0  # N = 1 reused for EI, N = 3 evaluated
+    assert "reused 1 of 2 cells of frontier" in capsys.readouterr().err
+    assert run_cli(main, ["table1", "--rows", "frontier", "--objects", "unknown", "--agents", "1", *quick]) == 0
+    capsys.readouterr()
+    calls: list[object] = []
+    real = reproduce_module.evaluate
+    monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: calls.append(a[1]) or real(*a, **k))
+    table = ["table1", "--objects", "known", "unknown", "--agents", "1", "2", "3", *quick]
+    assert run_cli(main, [*table, "--rows", "random"]) == 0
+    body = json.loads(capsys.readouterr().out)
+    assert len(calls) == 6 and "frontier" not in str(calls)  # frontier's kept cells shown, not evaluated
+    frontier = body["cells"]["frontier"]
+    assert all(frontier["known"][n]["SR"] is not None for n in "123")
+    assert frontier["unknown"]["1"]["SR"] is not None and frontier["unknown"]["2"] == dict.fromkeys(METRICS)
+    monkeypatch.setattr(reproduce_module, "evaluate", real)
+    assert run_cli(main, [*table, "--rows", "frontier", "--fresh"]) == 0
+    again = json.loads(capsys.readouterr().out)["cells"]["frontier"]
+    assert again["known"] == frontier["known"] and again["unknown"]["1"] == frontier["unknown"]["1"]
 
 
 def test_only_the_named_rows_are_evaluated(
@@ -240,7 +273,7 @@ def test_only_the_named_rows_are_evaluated(
     monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: evaluated.append(a[1]) or real(*a, **k))
     assert run_cli(main, ["table1", *TINY, "--out", str(tmp_path), "--rows", "frontier"]) == 0
     out = capsys.readouterr().out
-    assert len(evaluated) == 1 and [p.name for p in (tmp_path / "rows").iterdir()] == ["frontier.json"]
+    assert len(evaluated) == 2 and [p.name for p in (tmp_path / "rows").iterdir()] == ["frontier"]
     assert "| Known objects | Frontier | missing" not in out
     assert "| Known objects | Random sub-goal | missing | missing" in out
     assert "Random sub-goal (random-subgoal): missing, not evaluated in this run" in out
