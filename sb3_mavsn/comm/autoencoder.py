@@ -54,6 +54,7 @@ from torch.nn import functional as F  # noqa: N812 - the universal torch spellin
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.checks import is_int
+from sb3_mavsn.comm.blocks import gather_block_rows, scatter_block_rows, update_changed_blocks
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED
 from sb3_mavsn.weights_io import load_payload
 
@@ -340,59 +341,55 @@ class MapLink:
     re-decoding only the codes that changed, gives the message and the map of
     :meth:`MapCodec.encode` and :meth:`MapCodec.decode` (up to float rounding in batched
     products); a sender's map grows a few blocks per step, so this is many times faster. The
-    bytes on the air are still the whole message.
+    first message of a map shape is coded the same way, against an empty map. The bytes on the
+    air are still the whole message.
 
     :param codec: the codec.
     """
 
     def __init__(self, codec: MapCodec) -> None:
         self.codec = codec
-        self._map: np.ndarray | None = None
-        self._message: np.ndarray | None = None
-        self._codes: np.ndarray | None = None
-        self._decoded: np.ndarray | None = None
+        self._scale = channel_scale(codec.config.cap)
+        self._map = np.zeros((NUM_CHANNELS, 0, 0), dtype=np.uint8)
+        """The last map sent (C-contiguous)."""
+        self._message = np.zeros(0, dtype=MESSAGE_DTYPE)
+        self._codes = np.zeros((0, codec.config.code), dtype=MESSAGE_DTYPE)
+        """The codes of the last message received, ``(rows * cols, code)``."""
+        self._decoded = np.zeros((NUM_CHANNELS, 0, 0), dtype=np.uint8)
         """The last decoded map, padded to whole blocks ``(K + 2, rows * 4, cols * 4)``."""
 
     def send(self, semantic_map: np.ndarray) -> np.ndarray:
         """The message of ``semantic_map`` (see :meth:`MapCodec.encode`)."""
-        previous, message = self._map, self._message
-        if previous is None or message is None or previous.shape != semantic_map.shape:
-            message = self.codec.encode(semantic_map)
-        else:
-            _check_map(semantic_map, self.codec.config.cap)
-            i, j = np.nonzero((semantic_map != previous).any(axis=0))
-            blocks = blocks_of(semantic_map.shape[1:])
-            changed = np.unique((i // PATCH) * blocks[1] + j // PATCH)
-            if len(changed):
-                message = message.copy()
-                bi, bj = np.divmod(changed, blocks[1])
-                padded = np.zeros((NUM_CHANNELS, blocks[0] * PATCH, blocks[1] * PATCH), dtype=np.uint8)
-                padded[:, : semantic_map.shape[1], : semantic_map.shape[2]] = semantic_map
-                cells = padded.reshape(NUM_CHANNELS, blocks[0], PATCH, blocks[1], PATCH)[:, bi, :, bj, :]
-                rows = cells.transpose(0, 2, 3, 1).reshape(len(changed), BLOCK) / self.codec.block_scale.numpy()
-                codes = self.codec.encode_rows(torch.from_numpy(rows.astype(np.float32)))
-                message.reshape(-1, self.codec.config.code)[changed] = codes.numpy()
-        self._map, self._message = semantic_map.copy(), message
-        return message
+        _check_map(semantic_map, self.codec.config.cap)
+        blocks = blocks_of(semantic_map.shape[1:])
+        if self._map.shape != semantic_map.shape:  # a new map: against an empty one
+            self._map = np.zeros(semantic_map.shape, dtype=np.uint8)
+            self._message = self.codec._empty_code.repeat(blocks[0] * blocks[1], 1).numpy().reshape(-1)
+        current = np.ascontiguousarray(semantic_map)
+        changed = update_changed_blocks(current, self._map, PATCH, blocks)  # and self._map := current
+        if len(changed):
+            self._message = self._message.copy()  # the message sent before stays as it was
+            rows = torch.from_numpy(gather_block_rows(current, changed, PATCH, blocks, self._scale))
+            self._message.reshape(-1, self.codec.config.code)[changed] = self.codec.encode_rows(rows).numpy()
+        return self._message
 
     def receive(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
-        """The map ``message`` carries (see :meth:`MapCodec.decode`); only changed codes are decoded
-        and written into the previous map."""
+        """The map ``message`` carries (see :meth:`MapCodec.decode`) as a read-only view, valid until
+        the next call; only the codes that changed are decoded, into the previous map."""
         codes, size = self.codec.message_codes(message, shape)
-        blocks = blocks_of(size)
-        if self._codes is None or self._decoded is None or self._codes.shape != codes.shape:
-            values = self.codec.block_values(self.codec.block_logits(codes))
-            full = unpack_blocks(values, blocks, (blocks[0] * PATCH, blocks[1] * PATCH))
-            self._decoded = full.numpy().copy()
-        else:
-            changed = np.flatnonzero((codes.numpy() != self._codes).any(axis=1))
-            if len(changed):
-                values = self.codec.block_values(self.codec.decode_codes(codes[torch.from_numpy(changed)]))
-                bi, bj = np.divmod(changed, blocks[1])
-                cells = values.numpy().reshape(len(changed), PATCH, PATCH, NUM_CHANNELS).transpose(0, 3, 1, 2)
-                self._decoded.reshape(NUM_CHANNELS, blocks[0], PATCH, blocks[1], PATCH)[:, bi, :, bj, :] = cells
-        self._codes = codes.numpy().copy()
-        return self._decoded[:, : size[0], : size[1]].copy()
+        if self._codes.shape != codes.shape:  # a new map: against an empty one
+            blocks = blocks_of(size)
+            self._codes = self.codec._empty_code.repeat(len(codes), 1).numpy()
+            empty = self.codec.block_values(self.codec._empty_logits[None]).repeat(len(codes), 1)
+            self._decoded = unpack_blocks(empty, blocks, (blocks[0] * PATCH, blocks[1] * PATCH)).numpy().copy()
+        changed = np.flatnonzero((codes.numpy() != self._codes).any(axis=1))
+        if len(changed):
+            values = self.codec.block_values(self.codec.decode_codes(codes[torch.from_numpy(changed)]))
+            scatter_block_rows(self._decoded, values.numpy(), changed, PATCH)
+            self._codes = codes.numpy().copy()
+        view = self._decoded[:, : size[0], : size[1]]
+        view.flags.writeable = False
+        return view
 
 
 def compression_ratio(shape: tuple[int, int] = FRAME_SHAPE, codec: MapCodec | None = None) -> float:

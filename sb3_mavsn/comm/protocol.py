@@ -61,7 +61,7 @@ class CommProtocol:
             if self._links is None:
                 decoded = semantic_map
             else:
-                data = semantic_map.data
+                data = semantic_map.view  # the link keeps its own copy of what it sent
                 message = self._links[sender].send(data)
                 decoded, size = self._links[sender].receive(message, data.shape), message.nbytes
             self.meter.map_round(sender, heard_by, size=size)

@@ -596,6 +596,14 @@ class SemanticMap:
         return self._data.copy()
 
     @property
+    def view(self) -> np.ndarray:
+        """The map itself as a read-only uint8 ``(K + 2, L, W)`` array, without a copy: it changes
+        as the map does (for a reader that is done with it before the next update)."""
+        view = self._data.view()
+        view.flags.writeable = False
+        return view
+
+    @property
     def present(self) -> np.ndarray:
         """Indices of the channels that hold a non-zero cell (a fresh array); under votes evidence
         also a class that lost its last voxel (a superset: readers test the cells anyway)."""

@@ -211,3 +211,10 @@ def test_a_link_codes_a_growing_map_as_the_codec_does(tiny: MapCodec) -> None:
         assert np.abs(message.astype(np.int16) - expected).max() <= 1  # float rounding may move one level
         decoded = link.receive(message, m.shape)
         np.testing.assert_array_equal(decoded, tiny.decode(message, m.shape))
+        assert not decoded.flags.writeable
+    assert np.array_equal(link.send(m), message)  # nothing changed: the same message
+    shrunk = m[:, :-5, :-3].copy()  # another map shape starts over, against an empty map
+    assert np.array_equal(link.send(shrunk), tiny.encode(shrunk))
+    np.testing.assert_array_equal(
+        link.receive(tiny.encode(shrunk), shrunk.shape), tiny.decode(tiny.encode(shrunk), shrunk.shape)
+    )

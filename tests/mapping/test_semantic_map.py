@@ -196,6 +196,18 @@ def test_two_half_views_merge_to_the_union() -> None:
     np.testing.assert_array_equal(left.data, merged)  # idempotent
 
 
+def test_view_is_the_map_itself_read_only() -> None:
+    scene = make_scene([("Dresser", DRESSER)])
+    semantic_map = SemanticMap(MapFrame.of(scene))
+    view = semantic_map.view
+    assert not view.flags.writeable and not view.any()
+    with pytest.raises(ValueError, match="read-only"):
+        view[0, 0, 0] = 1
+    shot = render(scene, 2.0, 1.0, 0, 30)
+    semantic_map.update(shot.semantic, shot.depth, 2.0, 1.0, 0, 30, CAMERA_HEIGHT)
+    assert view.any() and np.array_equal(view, semantic_map.data)  # no copy: it follows the map
+
+
 def test_merge_rejects_other_frames_shapes_dtypes_and_values() -> None:
     scene = make_scene()
     semantic_map = SemanticMap(MapFrame.of(scene))

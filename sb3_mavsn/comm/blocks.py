@@ -1,0 +1,105 @@
+"""Numba kernels that move a map's blocks in and out of the autoencoder's row layout in place.
+
+:class:`~sb3_mavsn.comm.autoencoder.MapLink` codes only the blocks that changed since its last
+message. These kernels find those blocks while updating the sender's copy of its map (one pass,
+eight cells per comparison), gather the changed blocks' rows for the encoder, and write decoded
+rows back into the receiver's map, so that no whole map is compared, padded or copied per
+message (that took most of the channel's time). A block is ``patch x patch`` cells of every
+channel; its row is laid out ``(di * patch + dj) * channels + channel``
+(:func:`~sb3_mavsn.comm.autoencoder.block_layout`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _mark_changed(
+    current: np.ndarray,
+    previous: np.ndarray,
+    current_words: np.ndarray,
+    previous_words: np.ndarray,
+    width: int,
+    plane: int,
+    patch: int,
+    cols: int,
+    flags: np.ndarray,
+) -> None:
+    # ``*_words`` are uint64 views of the first ``8 * len(words)`` bytes of the flat maps.
+    for k in range(current_words.size):
+        if current_words[k] != previous_words[k]:
+            for index in range(8 * k, 8 * k + 8):
+                if current[index] != previous[index]:
+                    cell = index % plane
+                    flags[(cell // width) // patch * cols + (cell % width) // patch] = True
+            previous_words[k] = current_words[k]
+    for index in range(8 * current_words.size, current.size):
+        if current[index] != previous[index]:
+            cell = index % plane
+            flags[(cell // width) // patch * cols + (cell % width) // patch] = True
+            previous[index] = current[index]
+
+
+def update_changed_blocks(current: np.ndarray, previous: np.ndarray, patch: int, blocks: tuple[int, int]) -> np.ndarray:
+    """Flat indices (row-major over ``blocks``) of the blocks where ``current`` differs from
+    ``previous``, sorted; ``previous`` becomes equal to ``current``.
+
+    :param current: uint8 ``(C, L, W)``, C-contiguous.
+    :param previous: the same shape and dtype, C-contiguous; written in place.
+    """
+    flags = np.zeros(blocks[0] * blocks[1], dtype=np.bool_)
+    now, before = current.reshape(-1), previous.reshape(-1)
+    words = now.size // 8
+    _, _, width = current.shape
+    plane = current.shape[1] * width
+    now_words, before_words = now[: 8 * words].view(np.uint64), before[: 8 * words].view(np.uint64)
+    _mark_changed(now, before, now_words, before_words, width, plane, patch, blocks[1], flags)
+    return np.flatnonzero(flags)
+
+
+@njit(cache=True)
+def _gather(semantic_map: np.ndarray, changed: np.ndarray, cols: int, patch: int, scale: np.ndarray, out: np.ndarray):
+    channels, rows, width = semantic_map.shape
+    for k in range(changed.size):
+        top, left = (changed[k] // cols) * patch, (changed[k] % cols) * patch
+        for di in range(patch):
+            if top + di >= rows:
+                break
+            for dj in range(patch):
+                if left + dj >= width:
+                    break
+                base = (di * patch + dj) * channels
+                for c in range(channels):
+                    out[k, base + c] = np.float32(semantic_map[c, top + di, left + dj]) / scale[c]
+
+
+def gather_block_rows(
+    semantic_map: np.ndarray, changed: np.ndarray, patch: int, blocks: tuple[int, int], scale: np.ndarray
+) -> np.ndarray:
+    """The encoder's float32 rows ``(len(changed), patch * patch * C)`` of the given blocks:
+    ``value / scale[channel]``, cells past the map's edge 0 (the padding of whole blocks).
+
+    :param scale: float32 ``(C,)``, each channel's largest value.
+    """
+    out = np.zeros((len(changed), patch * patch * semantic_map.shape[0]), dtype=np.float32)
+    _gather(semantic_map, changed.astype(np.int64), blocks[1], patch, scale.astype(np.float32), out)
+    return out
+
+
+@njit(cache=True)
+def _scatter(target: np.ndarray, rows: np.ndarray, changed: np.ndarray, cols: int, patch: int) -> None:
+    channels = target.shape[0]
+    for k in range(changed.size):
+        top, left = (changed[k] // cols) * patch, (changed[k] % cols) * patch
+        for di in range(patch):
+            for dj in range(patch):
+                base = (di * patch + dj) * channels
+                for c in range(channels):
+                    target[c, top + di, left + dj] = rows[k, base + c]
+
+
+def scatter_block_rows(target: np.ndarray, rows: np.ndarray, changed: np.ndarray, patch: int) -> None:
+    """Write uint8 block rows into a map padded to whole blocks, uint8 ``(C, rows * patch, cols * patch)``."""
+    _scatter(target, rows, changed.astype(np.int64), target.shape[2] // patch, patch)
