@@ -225,11 +225,13 @@ def format_table(
         skipped = {s: why for s in cells if (why := method(s).missing(entry.suite)) is not None}
 
     def values(figures: dict[str, dict[str, float | None]] | None, missing: bool) -> str:
-        if missing:
-            return " | ".join(["missing"] * (3 * len(agents)))
-        return " | ".join(
-            "-" if figures[str(n)][k] is None else f"{figures[str(n)][k]:.2f}" for n in agents for k in METRICS
-        )  # type: ignore[index]
+        def cell(n: int) -> list[str]:
+            f = None if missing or figures is None else figures[str(n)]
+            if f is None or f["SR"] is None:  # no episodes (SR is defined for any): not evaluated
+                return ["missing"] * len(METRICS)
+            return ["-" if f[k] is None else f"{f[k]:.2f}" for k in METRICS]
+
+        return " | ".join(v for n in agents for v in cell(n))
 
     lines = table_header(agents)
     for objects in next(iter(cells.values())):

@@ -257,6 +257,11 @@ def test_a_table_is_built_from_cells_kept_by_earlier_runs(
     frontier = body["cells"]["frontier"]
     assert all(frontier["known"][n]["SR"] is not None for n in "123")
     assert frontier["unknown"]["1"]["SR"] is not None and frontier["unknown"]["2"] == dict.fromkeys(METRICS)
+    assert run_cli(main, [*table[:-1], "--rows", "random"]) == 0  # the text table: unevaluated cells say so
+    unknown = [
+        line for line in capsys.readouterr().out.splitlines() if line.startswith("| Unknown objects | Frontier |")
+    ]
+    assert len(unknown) == 1 and unknown[0].count("missing") == 6 and " - |" in unknown[0]  # N = 2, 3; EI at N = 1
     monkeypatch.setattr(reproduce_module, "evaluate", real)
     assert run_cli(main, [*table, "--rows", "frontier", "--fresh"]) == 0
     again = json.loads(capsys.readouterr().out)["cells"]["frontier"]
