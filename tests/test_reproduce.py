@@ -15,6 +15,7 @@ import sb3_mavsn
 from sb3_mavsn import methods, policies
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.controllers import CONTROLLERS
+from sb3_mavsn.evaluate import EpisodeRecord
 from sb3_mavsn.methods import METHODS, PACKAGE, SUITES, TABLES, check_suite, method, shipped_weights, table
 from sb3_mavsn.models import PRETRAINED_MODEL
 from sb3_mavsn.reproduce import METRICS, format_table, main, reproduce
@@ -266,6 +267,29 @@ def test_a_table_is_built_from_cells_kept_by_earlier_runs(
     assert run_cli(main, [*table, "--rows", "frontier", "--fresh"]) == 0
     again = json.loads(capsys.readouterr().out)["cells"]["frontier"]
     assert again["known"] == frontier["known"] and again["unknown"]["1"] == frontier["unknown"]["1"]
+
+
+def test_ei_at_a_new_n_pairs_with_the_kept_n1_cell(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import sb3_mavsn.reproduce as reproduce_module
+
+    asked: list[tuple[int, str]] = []
+
+    def episodes(
+        env_id: str, spec: object, agents: list[int], objects: list[str], count: int, *_: object, single: bool = True,
+        **options: object,
+    ) -> list[EpisodeRecord]:  # fmt: skip
+        assert not single  # one cell at a time: N = 1 is a cell of its own
+        asked.append((agents[0], objects[0]))
+        steps = {1: 40, 3: 20}[agents[0]]  # every task solved, three agents in half the steps
+        return [EpisodeRecord(objects[0], agents[0], i, 0, 1, True, steps, 10) for i in range(count)]
+
+    monkeypatch.setattr(reproduce_module, "evaluate", episodes)
+    entry = table("table1")
+    first = reproduce(entry, [1], ["known"], 4, folder=str(tmp_path), only=["frontier"], progress=False)
+    assert asked == [(1, "known")] and first["frontier"]["known"]["1"]["SR"] == 100.0
+    later = reproduce(entry, [3], ["known"], 4, folder=str(tmp_path), only=["frontier"], progress=False)
+    assert asked == [(1, "known"), (3, "known")]  # N = 1 came from the kept cell
+    assert later["frontier"]["known"]["3"] == {"SR": 100.0, "SPL": 50.0, "EI": 50.0}
 
 
 def test_only_the_named_rows_are_evaluated(

@@ -54,7 +54,7 @@ from torch.nn import functional as F  # noqa: N812 - the universal torch spellin
 
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.checks import is_int
-from sb3_mavsn.comm.blocks import gather_block_rows, scatter_block_rows, update_changed_blocks
+from sb3_mavsn.comm.blocks import block_grid, gather_block_rows, scatter_block_rows, update_changed_blocks
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED
 from sb3_mavsn.weights_io import load_payload
 
@@ -117,7 +117,7 @@ class CodecConfig:
 
 def blocks_of(shape: tuple[int, int]) -> tuple[int, int]:
     """Block grid ``(ceil(L / 4), ceil(W / 4))`` of a map of ``shape`` cells."""
-    return -(-int(shape[0]) // PATCH), -(-int(shape[1]) // PATCH)
+    return block_grid(shape, PATCH)
 
 
 def _to_patches(rows: torch.Tensor) -> torch.Tensor:
@@ -304,7 +304,8 @@ class MapCodec:
                 else type(message).__name__
             )
             raise ValueError(f"message is a {what}; expected an int8 array of shape ({expected},) for a {size} map")
-        return torch.from_numpy(message.reshape(-1, self.config.code)), size  # type: ignore[return-value]
+        codes = message.reshape(-1, self.config.code).copy()  # a message may be read-only (MapLink.send)
+        return torch.from_numpy(codes), size  # type: ignore[return-value]
 
     def logits(self, message: np.ndarray, shape: tuple[int, ...]) -> tuple[torch.Tensor, tuple[int, int]]:
         """Block logits ``(rows * cols, BLOCK)`` a message decodes to, and the map's ``(L, W)``.
@@ -359,29 +360,37 @@ class MapLink:
         """The last decoded map, padded to whole blocks ``(K + 2, rows * 4, cols * 4)``."""
 
     def send(self, semantic_map: np.ndarray) -> np.ndarray:
-        """The message of ``semantic_map`` (see :meth:`MapCodec.encode`)."""
+        """The message of ``semantic_map`` (see :meth:`MapCodec.encode`), read-only: the link
+        keeps it to code the next one."""
         _check_map(semantic_map, self.codec.config.cap)
         blocks = blocks_of(semantic_map.shape[1:])
         if self._map.shape != semantic_map.shape:  # a new map: against an empty one
             self._map = np.zeros(semantic_map.shape, dtype=np.uint8)
             self._message = self.codec._empty_code.repeat(blocks[0] * blocks[1], 1).numpy().reshape(-1)
         current = np.ascontiguousarray(semantic_map)
-        changed = update_changed_blocks(current, self._map, PATCH, blocks)  # and self._map := current
+        changed = update_changed_blocks(current, self._map, PATCH)  # and self._map := current
         if len(changed):
+            try:
+                rows = torch.from_numpy(gather_block_rows(current, changed, PATCH, self._scale))
+                codes = self.codec.encode_rows(rows).numpy()
+            except BaseException:
+                self._map = np.zeros((NUM_CHANNELS, 0, 0), dtype=np.uint8)  # start over: those blocks never went out
+                raise
             self._message = self._message.copy()  # the message sent before stays as it was
-            rows = torch.from_numpy(gather_block_rows(current, changed, PATCH, blocks, self._scale))
-            self._message.reshape(-1, self.codec.config.code)[changed] = self.codec.encode_rows(rows).numpy()
+            self._message.reshape(-1, self.codec.config.code)[changed] = codes
+            self._message.flags.writeable = False
         return self._message
 
     def receive(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
         """The map ``message`` carries (see :meth:`MapCodec.decode`) as a read-only view, valid until
         the next call; only the codes that changed are decoded, into the previous map."""
         codes, size = self.codec.message_codes(message, shape)
-        if self._codes.shape != codes.shape:  # a new map: against an empty one
-            blocks = blocks_of(size)
+        blocks = blocks_of(size)
+        padded = (NUM_CHANNELS, blocks[0] * PATCH, blocks[1] * PATCH)
+        if self._decoded.shape != padded:  # a new map: against an empty one
             self._codes = self.codec._empty_code.repeat(len(codes), 1).numpy()
             empty = self.codec.block_values(self.codec._empty_logits[None]).repeat(len(codes), 1)
-            self._decoded = unpack_blocks(empty, blocks, (blocks[0] * PATCH, blocks[1] * PATCH)).numpy().copy()
+            self._decoded = unpack_blocks(empty, blocks, padded[1:]).numpy().copy()
         changed = np.flatnonzero((codes.numpy() != self._codes).any(axis=1))
         if len(changed):
             values = self.codec.block_values(self.codec.decode_codes(codes[torch.from_numpy(changed)]))

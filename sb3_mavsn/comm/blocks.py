@@ -42,20 +42,33 @@ def _mark_changed(
             previous[index] = current[index]
 
 
-def update_changed_blocks(current: np.ndarray, previous: np.ndarray, patch: int, blocks: tuple[int, int]) -> np.ndarray:
-    """Flat indices (row-major over ``blocks``) of the blocks where ``current`` differs from
+def block_grid(shape: tuple[int, int], patch: int) -> tuple[int, int]:
+    """Block grid ``(ceil(L / patch), ceil(W / patch))`` of an ``(L, W)``-cell map."""
+    return -(-int(shape[0]) // patch), -(-int(shape[1]) // patch)
+
+
+def update_changed_blocks(current: np.ndarray, previous: np.ndarray, patch: int) -> np.ndarray:
+    """Flat indices (row-major over the block grid) of the blocks where ``current`` differs from
     ``previous``, sorted; ``previous`` becomes equal to ``current``.
 
-    :param current: uint8 ``(C, L, W)``, C-contiguous.
-    :param previous: the same shape and dtype, C-contiguous; written in place.
+    :param current: uint8 ``(C, L, W)``.
+    :param previous: the same shape, uint8, C-contiguous and aligned (it is written in place).
+    :raises ValueError: for arrays that do not match or a ``previous`` that cannot be written in place.
     """
+    if current.shape != previous.shape or current.ndim != 3 or np.uint8 != current.dtype or np.uint8 != previous.dtype:
+        raise ValueError(
+            f"maps are {current.dtype} {current.shape} and {previous.dtype} {previous.shape}; "
+            "expected two uint8 (C, L, W) arrays of one shape"
+        )
+    if not (previous.flags.c_contiguous and previous.flags.aligned and previous.flags.writeable):
+        raise ValueError("previous must be a writeable, C-contiguous, aligned array: it is updated in place")
+    blocks = block_grid(current.shape[1:], patch)
     flags = np.zeros(blocks[0] * blocks[1], dtype=np.bool_)
-    now, before = current.reshape(-1), previous.reshape(-1)
+    now, before = np.require(current, requirements="CA").reshape(-1), previous.reshape(-1)
     words = now.size // 8
-    _, _, width = current.shape
-    plane = current.shape[1] * width
+    width = current.shape[2]
     now_words, before_words = now[: 8 * words].view(np.uint64), before[: 8 * words].view(np.uint64)
-    _mark_changed(now, before, now_words, before_words, width, plane, patch, blocks[1], flags)
+    _mark_changed(now, before, now_words, before_words, width, current.shape[1] * width, patch, blocks[1], flags)
     return np.flatnonzero(flags)
 
 
@@ -75,16 +88,15 @@ def _gather(semantic_map: np.ndarray, changed: np.ndarray, cols: int, patch: int
                     out[k, base + c] = np.float32(semantic_map[c, top + di, left + dj]) / scale[c]
 
 
-def gather_block_rows(
-    semantic_map: np.ndarray, changed: np.ndarray, patch: int, blocks: tuple[int, int], scale: np.ndarray
-) -> np.ndarray:
+def gather_block_rows(semantic_map: np.ndarray, changed: np.ndarray, patch: int, scale: np.ndarray) -> np.ndarray:
     """The encoder's float32 rows ``(len(changed), patch * patch * C)`` of the given blocks:
     ``value / scale[channel]``, cells past the map's edge 0 (the padding of whole blocks).
 
     :param scale: float32 ``(C,)``, each channel's largest value.
     """
     out = np.zeros((len(changed), patch * patch * semantic_map.shape[0]), dtype=np.float32)
-    _gather(semantic_map, changed.astype(np.int64), blocks[1], patch, scale.astype(np.float32), out)
+    cols = block_grid(semantic_map.shape[1:], patch)[1]
+    _gather(semantic_map, changed.astype(np.int64), cols, patch, scale.astype(np.float32), out)
     return out
 
 

@@ -211,10 +211,22 @@ def test_a_link_codes_a_growing_map_as_the_codec_does(tiny: MapCodec) -> None:
         assert np.abs(message.astype(np.int16) - expected).max() <= 1  # float rounding may move one level
         decoded = link.receive(message, m.shape)
         np.testing.assert_array_equal(decoded, tiny.decode(message, m.shape))
-        assert not decoded.flags.writeable
-    assert np.array_equal(link.send(m), message)  # nothing changed: the same message
-    shrunk = m[:, :-5, :-3].copy()  # another map shape starts over, against an empty map
-    assert np.array_equal(link.send(shrunk), tiny.encode(shrunk))
-    np.testing.assert_array_equal(
-        link.receive(tiny.encode(shrunk), shrunk.shape), tiny.decode(tiny.encode(shrunk), shrunk.shape)
-    )
+        assert not decoded.flags.writeable and not message.flags.writeable
+    assert link.send(m) is message  # nothing changed: the same message, nothing coded again
+    m[4, 30:40, 40:60] = 0  # values go down (votes evidence) and blocks empty again
+    message = link.send(m)
+    assert np.abs(message.astype(np.int16) - tiny.encode(m)).max() <= 1
+    np.testing.assert_array_equal(link.receive(message, m.shape), tiny.decode(message, m.shape))
+
+
+@pytest.mark.parametrize("shape", [(24, 16), (13, 30)])
+def test_a_link_starts_over_for_a_map_of_another_grid(tiny: MapCodec, shape: tuple[int, int]) -> None:
+    link = MapLink(tiny)
+    first = random_map(np.random.default_rng(6))[:, :16, :24].copy()
+    link.receive(link.send(first), first.shape)
+    other = random_map(np.random.default_rng(7))[:, : shape[0], : shape[1]]  # not C-contiguous, another grid
+    message = link.send(other)
+    assert np.abs(message.astype(np.int16) - tiny.encode(np.ascontiguousarray(other))).max() <= 1
+    decoded = link.receive(message, other.shape)
+    assert decoded.shape == (NUM_CHANNELS, *shape)
+    np.testing.assert_array_equal(decoded, tiny.decode(message, other.shape))

@@ -30,15 +30,15 @@ def test_changed_blocks_are_the_blocks_with_a_changed_cell(shape: tuple[int, int
     before = np.where(rng.random(shape) < 0.2, rng.integers(1, 256, shape), 0).astype(np.uint8)
     after = before.copy()
     hits = rng.random(shape) < 0.003
-    hits.flat[-1] = True  # the last cell: the tail after the last whole 8-byte word
+    hits.flat[-1] = True  # the last cell (after the last whole 8-byte word when the size is not a multiple of 8)
     after[hits] = after[hits] + 1
     changed_cells = (after != before).any(axis=0)
     i, j = np.nonzero(changed_cells)
     expected = np.unique((i // PATCH) * blocks[1] + j // PATCH)
     previous = before.copy()
-    assert np.array_equal(update_changed_blocks(after, previous, PATCH, blocks), expected)
+    assert np.array_equal(update_changed_blocks(after, previous, PATCH), expected)
     assert np.array_equal(previous, after)  # the sender's copy is brought up to date
-    assert len(update_changed_blocks(after, previous, PATCH, blocks)) == 0
+    assert len(update_changed_blocks(after, previous, PATCH)) == 0
 
 
 @pytest.mark.parametrize("shape", [(88, 16, 16), (3, 13, 10)])
@@ -48,7 +48,7 @@ def test_rows_gathered_and_scattered_match_the_numpy_layout(shape: tuple[int, in
     semantic_map = rng.integers(0, 256, shape).astype(np.uint8)
     scale = rng.uniform(1, 255, shape[0]).astype(np.float32)
     changed = np.array(sorted(rng.choice(blocks[0] * blocks[1], 5, replace=False)))
-    rows = gather_block_rows(semantic_map, changed, PATCH, blocks, scale)
+    rows = gather_block_rows(semantic_map, changed, PATCH, scale)
     expected = numpy_rows(semantic_map, changed, blocks) / np.tile(scale, PATCH * PATCH)
     assert rows.dtype == np.float32 and np.array_equal(rows, expected.astype(np.float32))
     target = np.zeros((shape[0], blocks[0] * PATCH, blocks[1] * PATCH), dtype=np.uint8)
@@ -58,3 +58,16 @@ def test_rows_gathered_and_scattered_match_the_numpy_layout(shape: tuple[int, in
     in_changed = np.kron(mask.reshape(blocks), np.ones((PATCH, PATCH), dtype=bool)).astype(bool)
     assert np.array_equal(target[:, in_changed], padded(semantic_map, blocks)[:, in_changed])
     assert not target[:, ~in_changed].any()
+
+
+def test_changed_blocks_refuse_maps_they_cannot_compare_or_update() -> None:
+    a = np.zeros((2, 8, 8), dtype=np.uint8)
+    with pytest.raises(ValueError, match=r"uint8 \(2, 8, 8\) and uint8 \(2, 8, 4\)"):
+        update_changed_blocks(a, np.zeros((2, 8, 4), dtype=np.uint8), PATCH)
+    with pytest.raises(ValueError, match="expected two uint8"):
+        update_changed_blocks(a.astype(np.int16), a.astype(np.int16), PATCH)
+    with pytest.raises(ValueError, match="C-contiguous"):
+        update_changed_blocks(a, np.zeros((2, 8, 16), dtype=np.uint8)[:, :, ::2], PATCH)
+    shifted = np.zeros(2 * 8 * 8 + 1, dtype=np.uint8)[1:].reshape(2, 8, 8)  # a view one byte off alignment
+    shifted[1, 5, 6] = 3
+    assert list(update_changed_blocks(shifted, a, PATCH)) == [1 * 2 + 1] and a[1, 5, 6] == 3

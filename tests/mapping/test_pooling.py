@@ -15,9 +15,9 @@ def test_max_pool_equals_the_numpy_reduction(shape: tuple[int, int, int], block:
     c, rows, cols = shape
     expected = maps.reshape(c, rows // block, block, cols // block, block).max(axis=(2, 4))
     assert np.array_equal(max_pool(maps, block), expected)
-    some = np.array([0, c - 1])
+    some = np.array([c - 1])
     only = max_pool(maps, block, channels=some)
-    assert np.array_equal(only[some], expected[some]) and not only[1 : c - 1].any()
+    assert np.array_equal(only[some], expected[some]) and not only[: c - 1].any() and expected[: c - 1].any()
 
 
 def test_max_pool_names_what_it_cannot_pool() -> None:
