@@ -19,11 +19,11 @@ Each (row, objects set, N) cell is also kept, with its episodes, in
 (suite, tasks, seed, options, the package version, the SHA-256 of the row's weights and of the
 shipped segmenter and codec); a later run with the same settings reuses it (one line on stderr per
 row says so), so a long table survives being stopped, can be built a few cells at a time
-(``--agents 1 3 --objects known`` now, ``--objects unknown`` later, then the whole table from what
-is kept), and Tables I and III, both on rooms, share their ``ours`` cells. ``--rows SLUG ...``
-evaluates only those rows' cells that are not kept and shows the other rows' kept cells (the rest
-as missing); ``--fresh`` reuses nothing. The key does not see code changes within a version: use ``--fresh`` after
-changing the package.
+(``--agents 1 3 --objects known`` now, ``--objects unknown`` later, then the whole table, which
+evaluates only the cells not kept yet), and Tables I and III, both on rooms, share their ``ours``
+cells. ``--rows SLUG ...`` evaluates only those rows' cells that are not kept and shows the other
+rows' kept cells (the rest as missing); ``--fresh`` evaluates again, reusing no kept cell. The key
+does not see code changes within a version: use ``--fresh`` after changing the package.
 """
 
 from __future__ import annotations
@@ -84,7 +84,7 @@ def reproduce(
         so a long table can be stopped and resumed, or built a few cells at a time.
     :param only: evaluate only these rows' (slugs') cells that are not kept; the others show their kept cells.
     :param skipped: when given, gets ``slug -> why`` for every row left without figures.
-    :param fresh: evaluate every row, reusing none.
+    :param fresh: evaluate again, reusing no kept cell.
     :param log: called with one line per row that reuses kept cells.
     :raises ValueError: for weights that do not fit the suite, bad options or a slug of ``only``
         that is not a row of the table.
@@ -327,7 +327,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate only these rows; others kept or missing"
     )
-    parser.add_argument("--fresh", action="store_true", help="evaluate every row, reusing none kept in --out/rows")
+    parser.add_argument("--fresh", action="store_true", help="evaluate again, reusing no cell kept in --out/rows")
     args = parser.parse_args(argv)
     entry = table(args.table)
     for n in args.agents:
