@@ -5,9 +5,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from sb3_mavsn.checks import is_int, is_number
+
+if TYPE_CHECKING:
+    from sb3_mavsn.training.finetune import FinetuneConfig
 
 ALGO_NAMES = ("a2c", "ppo")
 
@@ -41,6 +44,8 @@ class TrainConfig:
     :param imitate_rounds: DAgger rounds (``--imitate-rounds``).
     :param imitate_epochs: cloning epochs per round (``--imitate-epochs``).
     :param imitate_noise: the teacher's random fraction and the label smoothing (``--imitate-noise``).
+    :param finetune: start PPO from a trained policy's weights, with its remedies (``--finetune-from``,
+        :mod:`sb3_mavsn.training.finetune`); a resumed run keeps the one its ``run.json`` records.
     :raises ValueError: naming the flag of a bad value.
     """
 
@@ -66,6 +71,7 @@ class TrainConfig:
     imitate_rounds: int = 4
     imitate_epochs: int = 4
     imitate_noise: float = 0.1
+    finetune: FinetuneConfig | None = None
 
     def __post_init__(self) -> None:
         if self.algo not in ALGO_NAMES:
@@ -96,6 +102,14 @@ class TrainConfig:
             raise ValueError(
                 f"--imitate-decisions warm-starts a new model; with --resume the checkpoint goes on with {self.algo}"
             )
+
+        if self.finetune is not None:
+            if self.algo != "ppo":
+                raise ValueError(f"--finetune-from fine-tunes with ppo; got --algo {self.algo!r}")
+            if self.imitate_decisions:
+                raise ValueError("--finetune-from starts from trained weights; it does not take --imitate-decisions")
+            if self.resume:
+                raise ValueError("--finetune-from with --resume: a resumed run keeps the fine-tuning of its run.json")
 
     def worker_processes(self, cores: int) -> int:
         """Worker processes for the env copies on a machine with ``cores`` cores (see ``workers``)."""

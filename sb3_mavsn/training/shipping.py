@@ -183,9 +183,39 @@ def model_card(
                 for r in record["imitation"]
             ),
         ]
+    if record.get("finetune"):
+        lines += ["", *_finetuning(record["finetune"])]
+    if record.get("evaluations"):
+        lines += [
+            "",
+            "## Held-out training tasks",
+            "",
+            "SR and SPL (fractions) on the held-out training tasks during the run (`evaluations.json`):",
+            "",
+            "| decisions | SR | SPL |",
+            "|---:|---:|---:|",
+            *(f"| {e['timesteps']:,} | {e['SR']:.3f} | {e['SPL']:.3f} |" for e in record["evaluations"]),
+        ]
     if notes:
         lines += ["", "## Results", "", notes.strip()]
     return "\n".join(lines) + "\n"
+
+
+def _finetuning(finetune: dict[str, Any]) -> list[str]:
+    """The card's section on where PPO fine-tuning started and which remedies it used."""
+    return [
+        "## Fine-tuning",
+        "",
+        "PPO started from the weights of another policy file (`--finetune-from`, see",
+        "`sb3_mavsn/training/finetune.py`):",
+        "",
+        "| | |",
+        "|---|---|",
+        f"| start | `{finetune['start']}` (SHA-256 `{finetune['start_sha256'][:16]}...`) |",
+        f"| KL weight towards the start | {finetune['kl_to_start']} |",
+        f"| entropy floor (nats) | {finetune['entropy_floor']} |",
+        f"| critic-only decisions at the start | {finetune['value_warmup']:,} |",
+    ]
 
 
 def _loading(target: str, record: dict[str, Any]) -> list[str]:
@@ -229,6 +259,9 @@ def ship(
         raise ValueError(f"no {RUN_RECORD} next to {model_path!r}; give --command and --wall-time")
     if wall_time is not None:
         record["wall_time_s"] = wall_time
+    evaluations = os.path.join(folder, "evaluations.json")
+    if os.path.isfile(evaluations):
+        record["evaluations"] = json.loads(Path(evaluations).read_text())
     if record.get("wall_time_s") is None:
         raise ValueError(f"no wall time for {model_path!r}; give --wall-time")
     data = policy_file_bytes(model)

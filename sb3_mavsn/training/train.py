@@ -34,6 +34,7 @@ from __future__ import annotations
 import argparse
 import functools
 import importlib
+import inspect
 import json
 import os
 import shlex
@@ -58,6 +59,7 @@ from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
 from sb3_mavsn.training.checkpoints import MANIFEST, latest_good, model_bytes, restore, save_checkpoint
 from sb3_mavsn.training.config import TrainConfig
+from sb3_mavsn.training.finetune import FinetuneConfig, FinetunePPO
 
 ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C}
 HELD_OUT = 100
@@ -139,10 +141,17 @@ class CheckpointAndEvaluate(BaseCallback):
     many agent decisions.
 
     :param on_checkpoint: called after each checkpoint (the run record is rewritten then).
+    :param evaluate_at_start: evaluate before the first step too (a fine-tuned run's starting point).
     """
 
     def __init__(
-        self, folder: str, checkpoint_every: int, eval_every: int, evaluate: Any, on_checkpoint: Callable[[], None]
+        self,
+        folder: str,
+        checkpoint_every: int,
+        eval_every: int,
+        evaluate: Any,
+        on_checkpoint: Callable[[], None],
+        evaluate_at_start: bool = False,
     ) -> None:
         super().__init__()
         self.folder, self.checkpoint_every, self.eval_every, self.evaluate = (
@@ -151,7 +160,7 @@ class CheckpointAndEvaluate(BaseCallback):
             eval_every,
             evaluate,
         )
-        self.on_checkpoint = on_checkpoint
+        self.on_checkpoint, self.evaluate_at_start = on_checkpoint, evaluate_at_start
         self._next_checkpoint = self._next_eval = 0
         self.history: list[dict[str, float]] = []
 
@@ -162,6 +171,8 @@ class CheckpointAndEvaluate(BaseCallback):
         path = os.path.join(self.folder, "evaluations.json")
         if os.path.isfile(path):
             self.history = json.loads(Path(path).read_text())
+        if self.evaluate_at_start and self.evaluate is not None:
+            self._record_evaluation()
 
     def checkpoint(self) -> str:
         path = save_checkpoint(self.model, self.folder)
@@ -173,15 +184,16 @@ class CheckpointAndEvaluate(BaseCallback):
             self.checkpoint()
             self._next_checkpoint += self.checkpoint_every
         if self.model.num_timesteps >= self._next_eval:
-            result = {"timesteps": self.model.num_timesteps, **self.evaluate(self.model)}
-            self.history.append(result)
-            self.logger.record("eval/SR", result["SR"])
-            self.logger.record("eval/SPL", result["SPL"])
-            atomic_write_bytes(
-                os.path.join(self.folder, "evaluations.json"), json.dumps(self.history, indent=1).encode()
-            )
+            self._record_evaluation()
             self._next_eval += self.eval_every
         return True
+
+    def _record_evaluation(self) -> None:
+        result = {"timesteps": self.model.num_timesteps, **self.evaluate(self.model)}
+        self.history.append(result)
+        self.logger.record("eval/SR", result["SR"])
+        self.logger.record("eval/SPL", result["SPL"])
+        atomic_write_bytes(os.path.join(self.folder, "evaluations.json"), json.dumps(self.history, indent=1).encode())
 
 
 def held_out_evaluator(env_id: str, num_agents: int, episodes: int, seed: int, options: dict[str, Any]) -> Any:
@@ -218,6 +230,22 @@ def read_run_record(folder: str) -> dict[str, Any] | None:
     return record
 
 
+def recorded_finetune(recorded: dict[str, Any], out: str) -> FinetuneConfig:
+    """The fine-tuning a resumed run's ``run.json`` records, its start file unchanged.
+
+    :raises ValueError: when the start file is gone or no longer has the recorded SHA-256.
+    """
+
+    settings = {key: value for key, value in recorded.items() if key != "start_sha256"}
+    try:
+        finetune = FinetuneConfig(**settings)
+    except ValueError as exc:
+        raise ValueError(f"--resume: the fine-tuning of the run in {out!r} cannot go on: {exc}") from None
+    if finetune.record()["start_sha256"] != recorded.get("start_sha256"):
+        raise ValueError(f"--resume: the start policy {finetune.start!r} of the run in {out!r} changed since it began")
+    return finetune
+
+
 def train(config: TrainConfig) -> BaseAlgorithm:
     """Train (or resume) a MAVSN policy; returns the model (also saved as ``out/model.zip``).
 
@@ -230,6 +258,8 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     saved as ``out/imitation.zip`` after every round. The env copies run in worker processes
     (:meth:`TrainConfig.worker_processes`), which changes speed, not results; the returned
     model's env holds them (``model.env.close()`` stops them), and a failed run stops them.
+    ``finetune`` starts PPO from a trained policy's weights instead
+    (:class:`~sb3_mavsn.training.finetune.FinetunePPO`, evaluated once before the first step).
     """
     started = time.monotonic()
     cfg = config
@@ -254,6 +284,7 @@ def train(config: TrainConfig) -> BaseAlgorithm:
         dict(cfg.hyperparameters) if cfg.hyperparameters is not None else load_hyperparameters(cfg.config, algo, env_id)
     )
     policy = resolve_policy(hyper.get("policy"))
+    finetune = cfg.finetune or (recorded_finetune(previous["finetune"], out) if previous.get("finetune") else None)
     total = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options).num_tasks
     training = {**options, "task_range": (0, total - HELD_OUT)}
     held_out = {**options, "task_range": (total - HELD_OUT, total)}
@@ -264,7 +295,12 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     )
     try:  # the env copies may run in worker processes: stop them when training fails
         arguments = {k: v for k, v in hyper.items() if k != "policy"}
-        model = ALGOS[algo](policy, vec, seed=seed, tensorboard_log=os.path.join(out, "tb"), verbose=0, **arguments)
+        common = {"seed": seed, "tensorboard_log": os.path.join(out, "tb"), "verbose": 0, **arguments}
+        if finetune is not None:
+            model: BaseAlgorithm = FinetunePPO(policy, vec, finetune=finetune, **common)
+        else:
+            model = ALGOS[algo](policy, vec, **common)
+        finetuned = finetune.record() if finetune is not None else None
         if found is not None:
             restore(model, found[0])
             print(f"resuming from {found[0]} ({model.num_timesteps} decisions)", file=sys.stderr, flush=True)
@@ -283,6 +319,7 @@ def train(config: TrainConfig) -> BaseAlgorithm:
                 "timesteps": model.num_timesteps,
                 "hyperparameters": hyper,
                 "imitation": imitation,
+                **({"finetune": finetuned} if finetuned else {}),
                 "commands": [*previous.get("commands", []), *([cfg.command] if cfg.command else [])],
                 "wall_time_s": round(previous.get("wall_time_s", 0.0) + time.monotonic() - started, 1),
             }
@@ -304,7 +341,9 @@ def train(config: TrainConfig) -> BaseAlgorithm:
             )  # fmt: skip
 
         evaluate = held_out_evaluator(env_id, num_agents, cfg.eval_episodes, seed, held_out) if cfg.eval_every else None
-        callback = CheckpointAndEvaluate(out, cfg.checkpoint_every, cfg.eval_every, evaluate, write_record)
+        callback = CheckpointAndEvaluate(
+            out, cfg.checkpoint_every, cfg.eval_every, evaluate, write_record, finetune is not None and found is None
+        )
 
         try:
             if cfg.timesteps:
@@ -398,6 +437,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument(
         "--imitate-noise", type=float, default=0.1, help="teacher's random fraction and the label smoothing"
     )
+    parser.add_argument(
+        "--hyper",
+        nargs="*",
+        action="extend",
+        default=[],
+        metavar="KEY=VALUE",
+        help="hyperparameters over the recipe's or the YAML's",
+    )
+    parser.add_argument(
+        "--finetune-from", default=None, help="start PPO from this policy file (.pt) instead of imitation"
+    )
+    parser.add_argument("--kl-to-start", type=float, default=0.0, help="fine-tuning: KL weight towards the start")
+    parser.add_argument("--entropy-floor", type=float, default=0.0, help="fine-tuning: entropy floor (nats)")
+    parser.add_argument(
+        "--value-warmup", type=int, default=0, help="fine-tuning: first decisions that train the critic only"
+    )
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options")
     return parser
 
@@ -431,7 +486,7 @@ def read_command(argv: Sequence[str]) -> Command:
     options = parse_options(args.set)
     if args.method is None:
         args.out = args.out or DEFAULT_OUT
-        return Command(argv, args, None, options)
+        return Command(argv, args, with_overrides(args, None), options)
     from sb3_mavsn.methods import RECIPE_ARGUMENTS, SUITES, method
 
     chosen = method(args.method)
@@ -451,9 +506,50 @@ def read_command(argv: Sequence[str]) -> Command:
     args = parser.parse_args([*RECIPE_ARGUMENTS, *argv])  # the command's own flags come later and win
     suite = next(name for name, env_id in SUITES.items() if env_id == args.env)
     args.out = args.out or os.path.join("runs", f"{chosen.slug}-{suite}")
-    if args.resume:
+    if args.resume or args.finetune_from:
         args.imitate_decisions = 0
-    return Command(argv, args, chosen.hyperparameters(), {**chosen.options, **options})
+    return Command(argv, args, with_overrides(args, chosen.hyperparameters()), {**chosen.options, **options})
+
+
+def with_overrides(args: argparse.Namespace, hyperparameters: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The hyperparameters with ``--hyper KEY=VALUE`` applied (over the recipe's, else the YAML's).
+
+    :raises ValueError: for a key the algorithm's constructor does not take.
+    """
+    overrides = parse_options(args.hyper)
+    if not overrides:
+        return hyperparameters
+    accepted = set(inspect.signature(ALGOS[args.algo].__init__).parameters) - {"self", "env", "policy"}
+    for key in overrides:
+        if key not in accepted:
+            raise ValueError(f"--hyper {key}: {args.algo} has no such setting; expected one of {sorted(accepted)}")
+    if hyperparameters is None:
+        hyperparameters = load_hyperparameters(args.config, args.algo, args.env)
+        args.config = None
+    return {**hyperparameters, **overrides}
+
+
+def finetune_config(args: argparse.Namespace) -> FinetuneConfig | None:
+    """The fine-tuning the flags ask for, or None.
+
+    :raises ValueError: for a remedy's flag without ``--finetune-from``, or a bad value.
+    """
+    remedies = {
+        "--kl-to-start": args.kl_to_start,
+        "--entropy-floor": args.entropy_floor,
+        "--value-warmup": args.value_warmup,
+    }
+    if args.finetune_from is None:
+        given = [flag for flag, value in remedies.items() if value]
+        if given:
+            raise ValueError(f"{given[0]} is a fine-tuning remedy; give --finetune-from POLICY.pt too")
+        return None
+    return FinetuneConfig(
+        start=args.finetune_from,
+        kl_to_start=args.kl_to_start,
+        entropy_floor=args.entropy_floor,
+        value_warmup=args.value_warmup,
+    )
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -487,6 +583,7 @@ def main(argv: list[str] | None = None) -> int:
                 imitate_rounds=args.imitate_rounds,
                 imitate_epochs=args.imitate_epochs,
                 imitate_noise=args.imitate_noise,
+                finetune=finetune_config(args),
             )
         )
     except KeyboardInterrupt:
