@@ -56,9 +56,14 @@ def test_finetuning_starts_from_the_file_records_it_and_is_reproducible(tmp_path
     assert "## Fine-tuning" in card and record["finetune"]["start_sha256"][:16] in card
 
 
-def test_value_warmup_moves_only_the_critic(tmp_path: Path) -> None:
-    weights = _finetune(tmp_path / "run", "--value-warmup", "1000")
-    changed = _changed(_start(), weights)
+def test_value_warmup_moves_only_the_critic_and_a_resumed_run_keeps_it(tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    _finetune(out, "--value-warmup", "1000", "--checkpoint-every", "24")
+    resumed = ["--method", "ours", "--out", str(out), "--resume", *TINY]
+    assert run_cli(main, resumed) == 0
+    record = json.loads((out / "run.json").read_text())
+    assert record["timesteps"] == 96 and record["finetune"]["value_warmup"] == 1000
+    changed = _changed(_start(), PPO.load(out / "model.zip", device="cpu").policy.state_dict())
     assert changed and all(name.startswith(("mlp_extractor.critic", "value_net")) for name in changed), changed
 
 
