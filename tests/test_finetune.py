@@ -84,6 +84,7 @@ def test_critic_only_parameters_are_the_critic_head() -> None:
         (["--finetune-from", "nowhere.pt"], "nowhere.pt"),
         (["--finetune-from", str(START), "--kl-to-start", "-1"], "--kl-to-start"),
         (["--finetune-from", str(START), "--hyper", "learning_rat=1e-5"], "learning_rat"),
+        (["--finetune-from", str(START), "--hyper", "learning_rate=abc"], "abc"),
         (["--finetune-from", str(PACKAGE / shipped_weights("ours", "apartments"))], "observation space"),
     ],
 )

@@ -296,10 +296,14 @@ def train(config: TrainConfig) -> BaseAlgorithm:
     try:  # the env copies may run in worker processes: stop them when training fails
         arguments = {k: v for k, v in hyper.items() if k != "policy"}
         common = {"seed": seed, "tensorboard_log": os.path.join(out, "tb"), "verbose": 0, **arguments}
-        if finetune is not None:
-            model: BaseAlgorithm = FinetunePPO(policy, vec, finetune=finetune, **common)
-        else:
-            model = ALGOS[algo](policy, vec, **common)
+        try:  # SB3 checks some settings with asserts and type errors: name them in one line
+            if finetune is not None:
+                model: BaseAlgorithm = FinetunePPO(policy, vec, finetune=finetune, **common)
+            else:
+                model = ALGOS[algo](policy, vec, **common)
+        except (AssertionError, TypeError) as exc:
+            reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+            raise ValueError(f"{algo} refused the hyperparameters {arguments}: {reason}") from None
         finetuned = finetune.record() if finetune is not None else None
         if found is not None:
             restore(model, found[0])
@@ -512,7 +516,8 @@ def read_command(argv: Sequence[str]) -> Command:
 
 
 def with_overrides(args: argparse.Namespace, hyperparameters: dict[str, Any] | None) -> dict[str, Any] | None:
-    """The hyperparameters with ``--hyper KEY=VALUE`` applied (over the recipe's, else the YAML's).
+    """The hyperparameters with ``--hyper KEY=VALUE`` applied (over the recipe's, else the YAML's,
+    which are then read here: ``args.config`` is cleared, the run takes these instead).
 
     :raises ValueError: for a key the algorithm's constructor does not take.
     """
