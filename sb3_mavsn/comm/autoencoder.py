@@ -55,6 +55,7 @@ from torch.nn import functional as F  # noqa: N812 - the universal torch spellin
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.checks import is_int
 from sb3_mavsn.comm.blocks import block_grid, gather_block_rows, scatter_block_rows, update_changed_blocks
+from sb3_mavsn.mapping.block_merge import block_peaks
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED
 from sb3_mavsn.weights_io import load_payload
 
@@ -200,7 +201,9 @@ def quantise(codes: torch.Tensor) -> torch.Tensor:
     return torch.round(codes * QUANT).to(torch.int8)
 
 
-def _check_map(semantic_map: np.ndarray, cap: int) -> None:
+def _check_map(semantic_map: np.ndarray, cap: int | None) -> None:
+    """Refuse anything but a uint8 ``(K + 2, L, W)`` map, or (unless ``cap`` is ``None``) one with
+    values above ``cap``."""
     if (
         not isinstance(semantic_map, np.ndarray)
         or semantic_map.dtype != np.uint8
@@ -214,8 +217,12 @@ def _check_map(semantic_map: np.ndarray, cap: int) -> None:
             else type(semantic_map).__name__
         )
         raise ValueError(f"map is a {what}; expected a uint8 ({NUM_CHANNELS}, L, W) array with L, W >= 1")
-    if int(semantic_map.max()) > cap:
-        raise ValueError(f"map holds values up to {int(semantic_map.max())}; expected at most cap = {cap}")
+    if cap is not None and int(semantic_map.max()) > cap:
+        _refuse_peak(int(semantic_map.max()), cap)
+
+
+def _refuse_peak(peak: int, cap: int) -> None:
+    raise ValueError(f"map holds values up to {peak}; expected at most cap = {cap}")
 
 
 class MapCodec:
@@ -348,6 +355,9 @@ class MapLink:
     :param codec: the codec.
     """
 
+    patch = PATCH
+    """Cells per side of a block (:meth:`blocks_since` counts blocks of this size)."""
+
     def __init__(self, codec: MapCodec) -> None:
         self.codec = codec
         self._scale = channel_scale(codec.config.cap)
@@ -358,11 +368,15 @@ class MapLink:
         """The codes of the last message received, ``(rows * cols, code)``."""
         self._decoded = np.zeros((NUM_CHANNELS, 0, 0), dtype=np.uint8)
         """The last decoded map, padded to whole blocks ``(K + 2, rows * 4, cols * 4)``."""
+        self.version = 0
+        """Counts the received messages that changed the decoded map."""
+        self._block_version = np.zeros(0, dtype=np.int64)
+        """Per block of the decoded map, the :attr:`version` at which it last changed."""
 
     def send(self, semantic_map: np.ndarray) -> np.ndarray:
         """The message of ``semantic_map`` (see :meth:`MapCodec.encode`), read-only: the link
         keeps it to code the next one."""
-        _check_map(semantic_map, self.codec.config.cap)
+        _check_map(semantic_map, None)  # values: only the changed blocks', the rest were checked when sent
         blocks = blocks_of(semantic_map.shape[1:])
         if self._map.shape != semantic_map.shape:  # a new map: against an empty one
             self._map = np.zeros(semantic_map.shape, dtype=np.uint8)
@@ -370,6 +384,10 @@ class MapLink:
         current = np.ascontiguousarray(semantic_map)
         changed = update_changed_blocks(current, self._map, PATCH)  # and self._map := current
         if len(changed):
+            peak = int(block_peaks(current, changed, PATCH).max())
+            if peak > self.codec.config.cap:
+                self._map = np.zeros((NUM_CHANNELS, 0, 0), dtype=np.uint8)  # start over: nothing went out
+                _refuse_peak(peak, self.codec.config.cap)
             try:
                 rows = torch.from_numpy(gather_block_rows(current, changed, PATCH, self._scale))
                 codes = self.codec.encode_rows(rows).numpy()
@@ -391,14 +409,24 @@ class MapLink:
             self._codes = self.codec._empty_code.repeat(len(codes), 1).numpy()
             empty = self.codec.block_values(self.codec._empty_logits[None]).repeat(len(codes), 1)
             self._decoded = unpack_blocks(empty, blocks, padded[1:]).numpy().copy()
+            self.version += 1
+            self._block_version = np.full(len(codes), self.version, dtype=np.int64)
         changed = np.flatnonzero((codes.numpy() != self._codes).any(axis=1))
         if len(changed):
             values = self.codec.block_values(self.codec.decode_codes(codes[torch.from_numpy(changed)]))
             scatter_block_rows(self._decoded, values.numpy(), changed, PATCH)
             self._codes = codes.numpy().copy()
+            self.version += 1
+            self._block_version[changed] = self.version
         view = self._decoded[:, : size[0], : size[1]]
         view.flags.writeable = False
         return view
+
+    def blocks_since(self, version: int) -> np.ndarray:
+        """Flat indices of the decoded map's ``PATCH``-cell blocks that changed after :attr:`version`
+        was ``version`` (all blocks once the map's shape changed): what a receiver that merged the
+        decoded map at that version still has to merge (:meth:`SemanticMap.merge_blocks`)."""
+        return np.flatnonzero(self._block_version > version)
 
 
 def compression_ratio(shape: tuple[int, int] = FRAME_SHAPE, codec: MapCodec | None = None) -> float:

@@ -38,6 +38,8 @@ class CommProtocol:
         raw = raw_map_bytes(map_shape)
         self.meter = BandwidthMeter(num_agents, raw if codec is None else codec.message_bytes(map_shape), raw)
         self._links = None
+        self._merged = np.zeros((num_agents, num_agents), dtype=np.int64)
+        """``[sender, receiver]``: the sender's link version the receiver last merged."""
         if codec is not None:
             from sb3_mavsn.comm.autoencoder import MapLink
 
@@ -56,17 +58,19 @@ class CommProtocol:
             if not heard_by:
                 self.meter.map_round(sender, [])
                 continue
-            decoded: SemanticMap | np.ndarray
-            size: int | None = None  # the raw map: the meter's message_bytes; receivers merge it as it is
-            if self._links is None:
-                decoded = semantic_map
-            else:
-                data = semantic_map.view  # the link keeps its own copy of what it sent
-                message = self._links[sender].send(data)
-                decoded, size = self._links[sender].receive(message, data.shape), message.nbytes
-            self.meter.map_round(sender, heard_by, size=size)
-            for r in heard_by:
-                received[r].merge(decoded)
+            if self._links is None:  # the raw map: the meter's message_bytes; receivers merge it as it is
+                self.meter.map_round(sender, heard_by)
+                for r in heard_by:
+                    received[r].merge(semantic_map)
+                continue
+            link = self._links[sender]
+            data = semantic_map.view  # the link keeps its own copy of what it sent
+            message = link.send(data)
+            decoded = link.receive(message, data.shape)
+            self.meter.map_round(sender, heard_by, size=message.nbytes)
+            for r in heard_by:  # only the blocks decoded since r last heard this sender
+                received[r].merge_blocks(decoded, link.blocks_since(self._merged[sender, r]), link.patch)
+                self._merged[sender, r] = link.version
 
     def found_events(self, finder: int, count: int) -> None:
         """``finder`` tells every other agent of ``count`` categories it found."""

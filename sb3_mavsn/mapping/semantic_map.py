@@ -71,6 +71,7 @@ import numpy as np
 from numba import njit
 
 from sb3_mavsn.checks import is_integer, is_real
+from sb3_mavsn.mapping.block_merge import block_peaks, merge_blocks
 from sb3_mavsn.mapping.pooling import max_pool
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
@@ -723,6 +724,18 @@ class SemanticMap:
         if other is not None and other.frame != self.frame:
             raise ValueError(f"other map has frame {other.frame}; expected {self.frame}")
 
+    def _checked_array(self, array: object) -> np.ndarray:
+        """``array`` if it is a uint8 array of this map's shape.
+
+        :raises ValueError: naming what it is instead.
+        """
+        if not isinstance(array, np.ndarray) or array.dtype != np.uint8 or array.shape != self._data.shape:
+            what = type(array).__name__
+            if isinstance(array, np.ndarray):
+                what = f"{array.dtype} array of shape {array.shape}"
+            raise ValueError(f"other is a {what}; expected a uint8 array of shape {self._data.shape}")
+        return array
+
     def assign_max(self, first: SemanticMap, second: SemanticMap) -> None:
         """Make this max map the element-wise max of two maps, in one pass over the channels any
         of the three holds (e.g. the fused map of the received messages and a votes own map).
@@ -751,14 +764,7 @@ class SemanticMap:
             array, channels = other._data, other.present
             peak = int(array.max(initial=0)) if other.cap > self.cap else 0  # else no value can exceed cap
         else:
-            array = other
-            if not isinstance(array, np.ndarray) or array.dtype != np.uint8 or array.shape != self._data.shape:
-                what = (
-                    f"{array.dtype} array of shape {array.shape}"
-                    if isinstance(array, np.ndarray)
-                    else type(array).__name__
-                )
-                raise ValueError(f"other is a {what}; expected a uint8 array of shape {self._data.shape}")
+            array = self._checked_array(other)
             peaks = array.reshape(array.shape[0], -1).max(axis=1, initial=0)
             peak, channels = int(peaks.max(initial=0)), np.flatnonzero(peaks)
         if peak > self.cap:
@@ -766,3 +772,25 @@ class SemanticMap:
         for c in channels:  # only the channels the other map holds: most of the K classes are empty
             np.maximum(self._data[c], array[c], out=self._data[c])
         self._present[channels] = True
+
+    def merge_blocks(self, array: np.ndarray, blocks: np.ndarray, patch: int) -> None:
+        """:meth:`merge` of ``array`` restricted to some ``patch x patch``-cell blocks (flat indices,
+        row-major over the block grid; blocks at the far edges are clipped to the map): what a
+        whole merge gives when the rest of ``array`` was merged before.
+
+        :raises ValueError: as :meth:`merge` for an array, or for a block outside the grid.
+        """
+        self._check_merge(None)
+        array = self._checked_array(array)
+        blocks = np.asarray(blocks, dtype=np.int64)
+        grid = -(-self._data.shape[1] // patch) * -(-self._data.shape[2] // patch)
+        if blocks.size and (blocks.min() < 0 or blocks.max() >= grid):
+            raise ValueError(
+                f"blocks {blocks.tolist()!r}; expected flat indices in 0..{grid - 1} of the {patch}-cell block grid"
+            )
+        peaks = block_peaks(array, blocks, patch)
+        peak = int(peaks.max(initial=0))
+        if peak > self.cap:
+            raise ValueError(f"other holds values up to {peak}; expected at most cap = {self.cap}")
+        merge_blocks(self._data, array, blocks, patch, peaks)
+        self._present |= peaks > 0

@@ -230,3 +230,30 @@ def test_a_link_starts_over_for_a_map_of_another_grid(tiny: MapCodec, shape: tup
     decoded = link.receive(message, other.shape)
     assert decoded.shape == (NUM_CHANNELS, *shape)
     np.testing.assert_array_equal(decoded, tiny.decode(message, other.shape))
+
+
+def test_a_link_refuses_a_map_above_cap_and_starts_over(tiny: MapCodec) -> None:
+    link = MapLink(tiny)
+    m = random_map(np.random.default_rng(8))
+    link.send(m)
+    bad = m.copy()
+    bad[5, 40, 20] = MAP_CAP + 1  # only a changed cell is above cap: the link checks what changed
+    with pytest.raises(ValueError, match=f"values up to {MAP_CAP + 1}; expected at most cap = {MAP_CAP}"):
+        link.send(bad)
+    m[6, 50:60, 30:40] = 2
+    message = link.send(m)  # coded again from an empty map, as a first message
+    assert np.abs(message.astype(np.int16) - tiny.encode(m)).max() <= 1
+    np.testing.assert_array_equal(link.receive(message, m.shape), tiny.decode(message, m.shape))
+
+
+def test_blocks_since_names_the_blocks_decoded_after_a_version(tiny: MapCodec) -> None:
+    link = MapLink(tiny)
+    m = random_map(np.random.default_rng(9))
+    link.receive(link.send(m), m.shape)
+    first = link.version
+    assert len(link.blocks_since(0)) == math.prod(blocks_of(m.shape[1:]))  # a new map: every block
+    assert len(link.blocks_since(first)) == 0
+    m[7, 0:4, 0:4] = 3  # block 0 only
+    link.receive(link.send(m), m.shape)
+    since = link.blocks_since(first)
+    assert link.version > first and since.tolist() == [0] and len(link.blocks_since(link.version)) == 0
