@@ -363,6 +363,8 @@ class MapLink:
         self._scale = channel_scale(codec.config.cap)
         self._map = np.zeros((NUM_CHANNELS, 0, 0), dtype=np.uint8)
         """The last map sent (C-contiguous)."""
+        self._held = np.zeros(NUM_CHANNELS, dtype=np.bool_)
+        """The channels of ``_map`` that may hold non-zero cells."""
         self._message = np.zeros(0, dtype=MESSAGE_DTYPE)
         self._codes = np.zeros((0, codec.config.code), dtype=MESSAGE_DTYPE)
         """The codes of the last message received, ``(rows * cols, code)``."""
@@ -373,16 +375,25 @@ class MapLink:
         self._block_version = np.zeros(0, dtype=np.int64)
         """Per block of the decoded map, the :attr:`version` at which it last changed."""
 
-    def send(self, semantic_map: np.ndarray) -> np.ndarray:
+    def send(self, semantic_map: np.ndarray, channels: np.ndarray | None = None) -> np.ndarray:
         """The message of ``semantic_map`` (see :meth:`MapCodec.encode`), read-only: the link
-        keeps it to code the next one."""
+        keeps it to code the next one.
+
+        :param channels: the channels that may hold non-zero cells (e.g. :attr:`SemanticMap.present`),
+            so that only those, and the ones the last map sent held, are compared; default all.
+        """
         _check_map(semantic_map, None)  # values: only the changed blocks', the rest were checked when sent
         blocks = blocks_of(semantic_map.shape[1:])
         if self._map.shape != semantic_map.shape:  # a new map: against an empty one
             self._map = np.zeros(semantic_map.shape, dtype=np.uint8)
+            self._held[:] = False
             self._message = self.codec._empty_code.repeat(blocks[0] * blocks[1], 1).numpy().reshape(-1)
         current = np.ascontiguousarray(semantic_map)
-        changed = update_changed_blocks(current, self._map, PATCH)  # and self._map := current
+        if channels is None:
+            self._held[:] = True
+        else:
+            self._held[np.asarray(channels, dtype=np.int64)] = True
+        changed = update_changed_blocks(current, self._map, PATCH, np.flatnonzero(self._held))  # self._map := current
         if len(changed):
             peak = int(block_peaks(current, changed, PATCH).max())
             if peak > self.codec.config.cap:

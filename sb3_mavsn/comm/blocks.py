@@ -26,20 +26,34 @@ def _mark_changed(
     patch: int,
     cols: int,
     flags: np.ndarray,
+    starts: np.ndarray,
+    stops: np.ndarray,
 ) -> None:
-    # ``*_words`` are uint64 views of the first ``8 * len(words)`` bytes of the flat maps.
-    for k in range(current_words.size):
-        if current_words[k] != previous_words[k]:
-            for index in range(8 * k, 8 * k + 8):
-                if current[index] != previous[index]:
-                    cell = index % plane
-                    flags[(cell // width) // patch * cols + (cell % width) // patch] = True
-            previous_words[k] = current_words[k]
-    for index in range(8 * current_words.size, current.size):
-        if current[index] != previous[index]:
-            cell = index % plane
-            flags[(cell // width) // patch * cols + (cell % width) // patch] = True
-            previous[index] = current[index]
+    # ``*_words`` are uint64 views of the first ``8 * len(words)`` bytes of the flat maps; each
+    # byte range ``starts[k] .. stops[k]`` is compared eight cells at a time between its ragged ends.
+    for k in range(starts.size):
+        start, stop = starts[k], stops[k]
+        first, last = -(-start // 8), stop // 8  # the whole words inside the range
+        if first >= last:
+            first = last = stop  # no whole word: cell by cell
+        for index in range(start, min(8 * first, stop)):
+            _compare_cell(current, previous, index, width, plane, patch, cols, flags)
+        for w in range(first, last):
+            if current_words[w] != previous_words[w]:
+                for index in range(8 * w, 8 * w + 8):
+                    _compare_cell(current, previous, index, width, plane, patch, cols, flags)
+        for index in range(max(8 * last, start), stop):
+            _compare_cell(current, previous, index, width, plane, patch, cols, flags)
+
+
+@njit(cache=True, inline="always")
+def _compare_cell(
+    current: np.ndarray, previous: np.ndarray, index: int, width: int, plane: int, patch: int, cols: int, flags
+) -> None:
+    if current[index] != previous[index]:
+        cell = index % plane
+        flags[(cell // width) // patch * cols + (cell % width) // patch] = True
+        previous[index] = current[index]
 
 
 def block_grid(shape: tuple[int, int], patch: int) -> tuple[int, int]:
@@ -47,12 +61,16 @@ def block_grid(shape: tuple[int, int], patch: int) -> tuple[int, int]:
     return -(-int(shape[0]) // patch), -(-int(shape[1]) // patch)
 
 
-def update_changed_blocks(current: np.ndarray, previous: np.ndarray, patch: int) -> np.ndarray:
+def update_changed_blocks(
+    current: np.ndarray, previous: np.ndarray, patch: int, channels: np.ndarray | None = None
+) -> np.ndarray:
     """Flat indices (row-major over the block grid) of the blocks where ``current`` differs from
     ``previous``, sorted; ``previous`` becomes equal to ``current``.
 
     :param current: uint8 ``(C, L, W)``.
     :param previous: the same shape, uint8, C-contiguous and aligned (it is written in place).
+    :param channels: compare only these channels (default all): the caller knows that both maps
+        are equal, e.g. both zero, in the others.
     :raises ValueError: for arrays that do not match or a ``previous`` that cannot be written in place.
     """
     if current.shape != previous.shape or current.ndim != 3 or np.uint8 != current.dtype or np.uint8 != previous.dtype:
@@ -66,9 +84,14 @@ def update_changed_blocks(current: np.ndarray, previous: np.ndarray, patch: int)
     flags = np.zeros(blocks[0] * blocks[1], dtype=np.bool_)
     now, before = np.require(current, requirements="CA").reshape(-1), previous.reshape(-1)
     words = now.size // 8
-    width = current.shape[2]
+    width, plane = current.shape[2], current.shape[1] * current.shape[2]
+    if channels is None:
+        starts, stops = np.zeros(1, dtype=np.int64), np.full(1, now.size, dtype=np.int64)
+    else:
+        starts = np.asarray(channels, dtype=np.int64) * plane
+        stops = starts + plane
     now_words, before_words = now[: 8 * words].view(np.uint64), before[: 8 * words].view(np.uint64)
-    _mark_changed(now, before, now_words, before_words, width, current.shape[1] * width, patch, blocks[1], flags)
+    _mark_changed(now, before, now_words, before_words, width, plane, patch, blocks[1], flags, starts, stops)
     return np.flatnonzero(flags)
 
 

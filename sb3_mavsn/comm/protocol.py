@@ -65,7 +65,7 @@ class CommProtocol:
                 continue
             link = self._links[sender]
             data = semantic_map.view  # the link keeps its own copy of what it sent
-            message = link.send(data)
+            message = link.send(data, channels=semantic_map.present)
             decoded = link.receive(message, data.shape)
             self.meter.map_round(sender, heard_by, size=message.nbytes)
             for r in heard_by:  # only the blocks decoded since r last heard this sender

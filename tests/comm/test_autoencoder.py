@@ -257,3 +257,14 @@ def test_blocks_since_names_the_blocks_decoded_after_a_version(tiny: MapCodec) -
     link.receive(link.send(m), m.shape)
     since = link.blocks_since(first)
     assert link.version > first and since.tolist() == [0] and len(link.blocks_since(link.version)) == 0
+
+
+def test_a_link_told_the_present_channels_codes_as_one_that_compares_all(tiny: MapCodec) -> None:
+    told, plain = MapLink(tiny), MapLink(tiny)
+    m = random_map(np.random.default_rng(10))
+    for step in range(3):
+        m[8 + step, 10 + 5 * step : 20 + 5 * step, 30:40] = 2
+        if step == 2:
+            m[3] = 0  # a channel the sender no longer holds: still compared, the last message held it
+        present = np.flatnonzero(m.reshape(NUM_CHANNELS, -1).any(axis=1))
+        np.testing.assert_array_equal(told.send(m, channels=present), plain.send(m))

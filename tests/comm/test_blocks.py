@@ -41,6 +41,25 @@ def test_changed_blocks_are_the_blocks_with_a_changed_cell(shape: tuple[int, int
     assert len(update_changed_blocks(after, previous, PATCH)) == 0
 
 
+@pytest.mark.parametrize("shape", [(5, 16, 24), (3, 13, 10), (6, 3, 5), (4, 1, 3)])  # planes of 8k, ragged, < 8 cells
+def test_changed_blocks_of_some_channels_compare_only_those(shape: tuple[int, int, int]) -> None:
+    rng = np.random.default_rng(sum(shape) + 1)
+    blocks = (-(-shape[1] // PATCH), -(-shape[2] // PATCH))
+    before = np.where(rng.random(shape) < 0.3, rng.integers(1, 256, shape), 0).astype(np.uint8)
+    after = before.copy()
+    after[:, -1, -1] += 1  # every channel's last cell
+    after[:, 0, 0] += 1  # and first
+    channels = np.array([0, shape[0] - 2])
+    changed_cells = (after[channels] != before[channels]).any(axis=0)
+    i, j = np.nonzero(changed_cells)
+    expected = np.unique((i // PATCH) * blocks[1] + j // PATCH)
+    previous = before.copy()
+    assert np.array_equal(update_changed_blocks(after, previous, PATCH, channels), expected)
+    np.testing.assert_array_equal(previous[channels], after[channels])  # those channels brought up to date
+    others = np.setdiff1d(np.arange(shape[0]), channels)
+    np.testing.assert_array_equal(previous[others], before[others])  # the others not even read
+
+
 @pytest.mark.parametrize("shape", [(88, 16, 16), (3, 13, 10)])
 def test_rows_gathered_and_scattered_match_the_numpy_layout(shape: tuple[int, int, int]) -> None:
     rng = np.random.default_rng(7)
