@@ -194,19 +194,39 @@ def region_graph(rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None
 
 
 def _adjacency(pairs: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:
-    """Unique ``(region, neighbour)`` edges and their per-relation weights from boundary pixel pairs."""
+    """Unique ``(region, neighbour)`` edges, sorted, and their per-relation weights from boundary pixel pairs."""
     if len(pairs) == 0:
         return np.zeros((0, 2), dtype=np.int64), np.zeros((0, NUM_RELATIONS), dtype=np.float32)
-    keys, inverse = np.unique(pairs[:, 0] * count + pairs[:, 1], return_inverse=True)
-    kind = pairs[:, 2]
-    counts = np.stack(
-        [np.bincount(inverse, weights=(kind == k) | (k == 0), minlength=len(keys)) for k in range(NUM_RELATIONS)],
-        axis=1,
-    )
-    src = keys // count
-    totals = np.stack([np.bincount(src, weights=counts[:, k], minlength=count) for k in range(NUM_RELATIONS)], axis=1)
-    weights = counts / np.maximum(totals[src], 1.0)
-    return np.stack([src, keys % count], axis=1), weights.astype(np.float32)
+    return _edges_and_weights(pairs, count)
+
+
+@numba.njit(cache=True, nogil=True)
+def _edges_and_weights(pairs: np.ndarray, count: int) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """:func:`_adjacency` for non-empty ``pairs`` ``(P, 3)``: an edge's relation-``k`` weight is its
+    share of its region's boundary pairs of relation ``k`` (relation 0 counts every pair)."""
+    keys = pairs[:, 0] * count + pairs[:, 1]
+    order = np.argsort(keys)
+    edges = np.empty((len(keys), 2), dtype=np.int64)
+    counts = np.zeros((len(keys), NUM_RELATIONS))
+    totals = np.zeros((count, NUM_RELATIONS))
+    unique, previous = -1, -1
+    for j in order:
+        if keys[j] != previous:
+            unique += 1
+            previous = keys[j]
+            edges[unique, 0], edges[unique, 1] = pairs[j, 0], pairs[j, 1]
+        kind = pairs[j, 2]
+        counts[unique, 0] += 1.0
+        totals[pairs[j, 0], 0] += 1.0
+        if kind > 0:
+            counts[unique, kind] += 1.0
+            totals[pairs[j, 0], kind] += 1.0
+    unique += 1
+    weights = np.empty((unique, NUM_RELATIONS), dtype=np.float32)
+    for e in range(unique):
+        for k in range(NUM_RELATIONS):
+            weights[e, k] = counts[e, k] / max(totals[edges[e, 0], k], 1.0)
+    return edges[:unique], weights
 
 
 @numba.njit(cache=True, nogil=True)

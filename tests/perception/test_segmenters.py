@@ -10,7 +10,7 @@ from sb3_mavsn.perception.__main__ import main
 from sb3_mavsn.perception.frames import Frames, sample_frames
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
-from sb3_mavsn.perception.network import WEIGHTS_FORMAT, NetConfig, region_graph
+from sb3_mavsn.perception.network import NUM_RELATIONS, WEIGHTS_FORMAT, NetConfig, _adjacency, region_graph
 from sb3_mavsn.perception.scores import confusion, mean_iou
 from sb3_mavsn.perception.segmenters import OracleSegmenter, make_segmenter
 from sb3_mavsn.perception.training import gather_graphs, train_regionnet
@@ -76,6 +76,26 @@ def test_regions_partition_the_frame(test_frames: dict[str, Frames]) -> None:
     assert graph.regions[0].max() < graph.regions[1].min()  # frames own disjoint id ranges
     assert graph.features.shape[0] == graph.num_regions and np.isfinite(graph.features).all()
     assert (graph.edges[:, 0] != graph.edges[:, 1]).all()
+
+
+def test_adjacency_matches_its_definition() -> None:
+    """Edges sorted and unique; relation k's weight is the edge's share of its region's relation-k pairs."""
+    rng = np.random.default_rng(0)
+    count = 7
+    pairs = np.stack([rng.integers(0, count, 500), rng.integers(0, count, 500), rng.integers(0, 3, 500)], axis=1)
+    pairs = pairs[pairs[:, 0] != pairs[:, 1]]
+    edges, weights = _adjacency(pairs, count)
+    keys = pairs[:, 0] * count + pairs[:, 1]
+    assert np.array_equal(edges[:, 0] * count + edges[:, 1], np.unique(keys))
+    assert weights.dtype == np.float32
+    for (region, neighbour), row in zip(edges, weights, strict=True):
+        mine = pairs[(pairs[:, 0] == region) & (pairs[:, 1] == neighbour)]
+        around = pairs[pairs[:, 0] == region]
+        for k in range(NUM_RELATIONS):
+            share = (mine[:, 2] == k).sum() / max((around[:, 2] == k).sum(), 1) if k else len(mine) / len(around)
+            assert row[k] == np.float32(share)
+    empty_edges, empty_weights = _adjacency(np.zeros((0, 3), dtype=np.int64), count)
+    assert empty_edges.shape == (0, 2) and empty_weights.shape == (0, NUM_RELATIONS)
 
 
 def test_train_cli_writes_a_loadable_weights_file(tmp_path, view: View) -> None:
