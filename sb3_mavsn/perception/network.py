@@ -268,26 +268,44 @@ def _same_region(terms: np.ndarray, depth: np.ndarray, y: int, x: int, v: int, u
 
 @numba.njit(cache=True, nogil=True)
 def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover - compiled
-    """Union-find over 4-neighbours; writes compact region ids ``0..count-1`` into ``out`` ``(H, W)``."""
+    """Connected regions of 4-neighbours that :func:`_same_region` joins; writes ids ``0..count-1``
+    into ``out`` ``(H, W)``, numbered in raster order of each region's first pixel.
+
+    One raster pass gives each pixel its left or upper neighbour's provisional label (or a new
+    one) and links the two labels where both neighbours join it; the root of a set is its
+    smallest label, which belongs to the region's first pixel, so the numbering is canonical.
+    """
     h, w = depth.shape
-    parent = np.arange(h * w)
+    parent = np.empty(h * w, dtype=np.int64)
+    labels = 0
     for y in range(h):
         for x in range(w):
-            i = y * w + x
-            if x + 1 < w and _same_region(terms, depth, y, x, y, x + 1):
-                a, b = _root(parent, i), _root(parent, i + 1)
-                parent[max(a, b)] = min(a, b)
-            if y + 1 < h and _same_region(terms, depth, y, x, y + 1, x):
-                a, b = _root(parent, i), _root(parent, i + w)
-                parent[max(a, b)] = min(a, b)
-    compact = np.full(h * w, -1, dtype=np.int64)
+            left = x > 0 and _same_region(terms, depth, y, x, y, x - 1)
+            up = y > 0 and _same_region(terms, depth, y, x, y - 1, x)
+            if left:
+                label = out[y, x - 1]
+                if up:
+                    a, b = _root(parent, label), _root(parent, out[y - 1, x])
+                    parent[max(a, b)] = min(a, b)
+            elif up:
+                label = out[y - 1, x]
+            else:
+                label = labels
+                parent[label] = label
+                labels += 1
+            out[y, x] = label
+    compact = np.empty(labels, dtype=np.int64)
     count = 0
-    for i in range(h * w):
-        r = _root(parent, i)
-        if compact[r] < 0:
-            compact[r] = count
+    for label in range(labels):
+        root = _root(parent, label)
+        if root == label:
+            compact[label] = count
             count += 1
-        out[i // w, i % w] = compact[r]
+        else:
+            compact[label] = compact[root]
+    for y in range(h):
+        for x in range(w):
+            out[y, x] = compact[out[y, x]]
     return count
 
 

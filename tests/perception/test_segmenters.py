@@ -10,7 +10,18 @@ from sb3_mavsn.perception.__main__ import main
 from sb3_mavsn.perception.frames import Frames, sample_frames
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
-from sb3_mavsn.perception.network import NUM_RELATIONS, WEIGHTS_FORMAT, NetConfig, _adjacency, region_graph
+from sb3_mavsn.perception.network import (
+    _BY_SUM,
+    _LOG1P,
+    NUM_RELATIONS,
+    WEIGHTS_FORMAT,
+    NetConfig,
+    _adjacency,
+    _find_regions,
+    _pixel_terms,
+    _same_region,
+    region_graph,
+)
 from sb3_mavsn.perception.scores import confusion, mean_iou
 from sb3_mavsn.perception.segmenters import OracleSegmenter, make_segmenter
 from sb3_mavsn.perception.training import gather_graphs, train_regionnet
@@ -76,6 +87,45 @@ def test_regions_partition_the_frame(test_frames: dict[str, Frames]) -> None:
     assert graph.regions[0].max() < graph.regions[1].min()  # frames own disjoint id ranges
     assert graph.features.shape[0] == graph.num_regions and np.isfinite(graph.features).all()
     assert (graph.edges[:, 0] != graph.edges[:, 1]).all()
+
+
+def _flood_fill_regions(terms: np.ndarray, depth: np.ndarray) -> np.ndarray:
+    """Reference: regions by flood fill from each unlabelled pixel in raster order."""
+    h, w = depth.shape
+    out = np.full((h, w), -1)
+    count = 0
+    for start in np.ndindex(h, w):
+        if out[start] >= 0:
+            continue
+        out[start], stack = count, [start]
+        while stack:
+            y, x = stack.pop()
+            for v, u in ((y - 1, x), (y + 1, x), (y, x - 1), (y, x + 1)):
+                if 0 <= v < h and 0 <= u < w and out[v, u] < 0 and _same_region.py_func(terms, depth, y, x, v, u):
+                    out[v, u] = count
+                    stack.append((v, u))
+        count += 1
+    return out
+
+
+def test_regions_are_the_connected_components_in_raster_order() -> None:
+    """A U-shaped region (its arms meet only at the bottom) cut by a depth step, with and without noise pixels."""
+    rgb = np.full((12, 12, 3), (200, 40, 40), dtype=np.uint8)
+    rgb[:9, 3:9] = (40, 200, 40)  # splits the red into a U
+    depth = np.full((12, 12), 2.0, dtype=np.float32)
+    depth[:, 10:] = 3.0  # a depth step cuts off the red on the right
+    noisy = rgb.copy()
+    noisy[np.random.default_rng(1).random((12, 12)) < 0.1] = (40, 40, 200)
+    for frame in (rgb, noisy):
+        terms = _pixel_terms(frame, _LOG1P, _BY_SUM)
+        regions = np.empty((12, 12), dtype=np.int64)
+        count = _find_regions(terms, depth, regions)
+        expected = _flood_fill_regions(terms, depth)
+        assert count == expected.max() + 1 and np.array_equal(regions, expected)
+    assert regions.shape == (12, 12) and count > 3
+    clean = np.empty((12, 12), dtype=np.int64)
+    assert _find_regions(_pixel_terms(rgb, _LOG1P, _BY_SUM), depth, clean) == 3
+    assert clean[0, 0] == clean[0, 9] == 0 and clean[0, 3] == 1 and clean[0, 11] == 2
 
 
 def test_adjacency_matches_its_definition() -> None:
