@@ -29,7 +29,9 @@ not matter are left out: with sub-goals those of agents that know every target i
 low level says Done by itself), with primitive actions those of agents that have said Done
 (their teacher's Done, once every target is found, is kept: the policy must learn to say it). :func:`clone` fits
 the policy's action log-likelihood to the labels and its value to the returns, so that PPO's
-first advantages are not noise.
+first advantages are not noise. DAgger's rounds append to one :class:`DemonstrationBuffer`, so the
+data are held once (stacking each round and concatenating it to the earlier ones held two to
+three copies at the peak: 10.7 GB for 83k apartments decisions).
 """
 
 from __future__ import annotations
@@ -38,6 +40,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import gymnasium
 import numpy as np
 import torch
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -63,6 +66,65 @@ class Demonstrations:
         return len(self.actions)
 
 
+class DemonstrationBuffer:
+    """Agent decisions written in place into arrays of a given capacity (grown by half when full).
+
+    Rows are never copied after they are written, except by a growth; ``np.empty`` pages are
+    committed only when written, so a generous capacity costs memory only as it fills.
+
+    :param space: one agent's Dict observation space (the arrays' shapes and dtypes).
+    :param capacity: rows to allocate.
+    :param noisy: :attr:`Demonstrations.noisy`.
+    :raises ValueError: for a capacity below 1.
+    """
+
+    def __init__(self, space: gymnasium.spaces.Dict, capacity: int, noisy: np.ndarray | None = None) -> None:
+        if not is_int(capacity) or capacity < 1:
+            raise ValueError(f"capacity is {capacity!r}; expected a positive integer")
+        self.space = space
+        self._observations = {k: np.empty((capacity, *v.shape), dtype=v.dtype) for k, v in space.spaces.items()}
+        self._actions = np.empty(capacity, dtype=np.int64)
+        self._returns = np.empty(capacity, dtype=np.float32)
+        self.noisy = noisy
+        self.size = 0
+
+    @property
+    def capacity(self) -> int:
+        """Rows allocated."""
+        return len(self._actions)
+
+    def append(self, observation: dict[str, np.ndarray], action: int, value: float) -> None:
+        """Write one decision.
+
+        :raises ValueError: for an observation whose keys are not the space's.
+        """
+        if observation.keys() != self._observations.keys():
+            raise ValueError(f"observation has keys {sorted(observation)}; expected {sorted(self._observations)}")
+        if self.size == self.capacity:
+            self._grow(self.capacity + self.capacity // 2 + 1)
+        for key, array in observation.items():
+            self._observations[key][self.size] = array
+        self._actions[self.size] = action
+        self._returns[self.size] = value
+        self.size += 1
+
+    def _grow(self, capacity: int) -> None:
+        def grown(array: np.ndarray) -> np.ndarray:
+            out = np.empty((capacity, *array.shape[1:]), dtype=array.dtype)
+            out[: self.size] = array[: self.size]
+            return out
+
+        self._observations = {k: grown(v) for k, v in self._observations.items()}
+        self._actions, self._returns = grown(self._actions), grown(self._returns)
+
+    def demonstrations(self) -> Demonstrations:
+        """The decisions written so far, as views (no copy) of the buffer's arrays."""
+        n = self.size
+        return Demonstrations(
+            {k: v[:n] for k, v in self._observations.items()}, self._actions[:n], self._returns[:n], self.noisy
+        )
+
+
 def _discounted(rewards: list[float], gamma: float) -> list[float]:
     out, running = [], 0.0
     for reward in reversed(rewards):
@@ -79,9 +141,13 @@ def collect_demonstrations(
     gamma: float = 0.99,
     student: Any = None,
     noise: float = 0.1,
+    buffer: DemonstrationBuffer | None = None,
     **options: Any,
 ) -> Demonstrations:
     """At least ``decisions`` agent decisions on random tasks of the env's task set, labelled by the teacher.
+
+    :param buffer: where the decisions are appended (``None``: a new one); the result is every
+        decision the buffer holds, these and those written before.
 
     :param student: an SB3 model that acts (sampled actions); ``None``: the teacher acts.
     :param noise: with ``student=None``, the fraction of uniformly random actions (sub-goals, or
@@ -98,10 +164,8 @@ def collect_demonstrations(
         raise ValueError(f"noise is {noise!r}; expected a fraction in 0..1")
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
     actor = PolicyController(student) if student is not None else None
-    choices = np.arange(env.action_space(env.possible_agents[0]).n)
+    choices = _noise_choices(env)
     primitive = env.config.action_mode == "primitive"
-    if primitive:
-        choices = choices[choices != Action.DONE]
 
     def matters(observation: dict[str, np.ndarray], info: dict[str, Any]) -> bool:
         """Whether the agent's action matters: with sub-goals, while it knows of a target left (then
@@ -111,11 +175,14 @@ def collect_demonstrations(
 
     rng = np.random.default_rng(seed)
     names = list(env.possible_agents)
-    observations: dict[str, list[np.ndarray]] = {}
-    actions: list[int] = []
-    returns: list[float] = []
+    space = env.observation_space(names[0])
+    if buffer is None:
+        buffer = DemonstrationBuffer(space, decisions, choices if primitive else None)
+    elif buffer.space != space:
+        raise ValueError(f"buffer holds observations of {buffer.space}; expected {space} for {env_id}")
+    start = buffer.size
     episode = 0
-    while len(actions) < decisions:
+    while buffer.size - start < decisions:
         if actor is not None:
             actor.reset(seed + episode)
         obs, infos = env.reset(seed=seed + episode, options={"task_index": int(rng.integers(env.num_tasks))})
@@ -136,18 +203,30 @@ def collect_demonstrations(
             obs, infos = following, following_infos
         for steps in trajectories:
             for (observation, label, _), value in zip(steps, _discounted([s[2] for s in steps], gamma), strict=True):
-                for key, array in observation.items():
-                    observations.setdefault(key, []).append(array)
-                actions.append(label)
-                returns.append(value)
+                buffer.append(observation, label, value)
         episode += 1
     env.close()
-    return Demonstrations(
-        {key: np.stack(arrays) for key, arrays in observations.items()},
-        np.asarray(actions, dtype=np.int64),
-        np.asarray(returns, dtype=np.float32),
-        choices if primitive else None,
-    )
+    return buffer.demonstrations()
+
+
+def _noise_choices(env: Any) -> np.ndarray:
+    """The actions the teacher's noise draws from: all, or with primitive actions all but Done."""
+    choices = np.arange(env.action_space(env.possible_agents[0]).n)
+    return choices[choices != Action.DONE] if env.config.action_mode == "primitive" else choices
+
+
+def demonstration_buffer(
+    env_id: str, num_agents: int, decisions: int, rounds: int = 1, **options: Any
+) -> DemonstrationBuffer:
+    """An empty :class:`DemonstrationBuffer` for ``rounds`` collections of ``decisions`` decisions of
+    ``env_id``: each may run one episode past ``decisions`` (up to ``num_agents x max_steps`` more),
+    so the capacity allows that and the buffer does not grow (a growth copies the data)."""
+    env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
+    noisy = _noise_choices(env) if env.config.action_mode == "primitive" else None
+    capacity = rounds * (decisions + num_agents * env.config.max_steps)
+    buffer = DemonstrationBuffer(env.observation_space(env.possible_agents[0]), capacity, noisy)
+    env.close()
+    return buffer
 
 
 def clone(
@@ -234,14 +313,13 @@ def imitate(
         raise ValueError(f"rounds is {rounds!r}; expected a positive integer")
     if epochs < 1:  # checked before the first round's collection, not after it (clone checks it too)
         raise ValueError(f"epochs is {epochs!r}; expected at least 1")
-    data: Demonstrations | None = None
+    buffer = demonstration_buffer(env_id, num_agents, decisions, rounds, **options)
     history = []
     for round_index in range(rounds):
         student = model if round_index else None
-        new = collect_demonstrations(
-            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, noise, **options
+        data = collect_demonstrations(
+            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, noise, buffer, **options
         )
-        data = new if data is None else _concatenate(data, new)
         fit = clone(model.policy, data, epochs, seed=seed, noise=noise)
         stats = {"round": round_index, "decisions": len(data), **fit}
         history.append(stats)
@@ -250,12 +328,3 @@ def imitate(
         if after_round is not None:
             after_round(list(history))
     return history
-
-
-def _concatenate(first: Demonstrations, second: Demonstrations) -> Demonstrations:
-    return Demonstrations(
-        {k: np.concatenate([v, second.observations[k]]) for k, v in first.observations.items()},
-        np.concatenate([first.actions, second.actions]),
-        np.concatenate([first.returns, second.returns]),
-        first.noisy,
-    )

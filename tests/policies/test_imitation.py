@@ -13,7 +13,14 @@ from stable_baselines3 import PPO
 import sb3_mavsn
 from sb3_mavsn.cli import run_cli
 from sb3_mavsn.policies import SpatialMAVSNPolicy
-from sb3_mavsn.training.imitation import _discounted, clone, collect_demonstrations, imitate
+from sb3_mavsn.training.imitation import (
+    DemonstrationBuffer,
+    _discounted,
+    clone,
+    collect_demonstrations,
+    demonstration_buffer,
+    imitate,
+)
 from sb3_mavsn.training.train import main
 
 SHORT = {"max_steps": 30, "task_range": (0, 50)}
@@ -39,6 +46,32 @@ def test_demonstrations_are_reproducible_and_only_of_agents_with_targets_left() 
     space = sb3_mavsn.parallel_env("MAVSN-v0").observation_space("agent_0")
     assert first.observations["map"].shape[1:] == space["map"].shape
     assert first.actions.min() >= 0 and first.actions.max() < 16 * 16
+
+
+def test_rounds_appended_to_one_buffer_equal_separate_collections() -> None:
+    """DAgger's rounds share a buffer (grown past its capacity here); its rows are each round's, in order."""
+    buffer = DemonstrationBuffer(demonstration_buffer("MAVSN-v0", 2, 10, **SHORT).space, 10)
+    rounds = [collect_demonstrations("MAVSN-v0", 2, 25, seed=seed, **SHORT) for seed in (3, 4)]
+    for seed in (3, 4):
+        shared = collect_demonstrations("MAVSN-v0", 2, 25, seed=seed, buffer=buffer, **SHORT)
+    assert buffer.capacity > 10 and len(shared) == buffer.size == sum(len(r) for r in rounds)
+    assert np.array_equal(shared.actions, np.concatenate([r.actions for r in rounds]))
+    assert np.array_equal(shared.returns, np.concatenate([r.returns for r in rounds]))
+    for key, array in shared.observations.items():
+        assert array.dtype == rounds[0].observations[key].dtype
+        assert np.array_equal(array, np.concatenate([r.observations[key] for r in rounds]))
+    assert demonstration_buffer("MAVSN-v0", 2, 25, rounds=2, **SHORT).capacity == 2 * (25 + 2 * SHORT["max_steps"])
+    assert demonstration_buffer("MAVSN-v0", 1, 5, action_mode="primitive", **SHORT).noisy is not None
+
+
+def test_a_buffer_refuses_what_does_not_fit_it() -> None:
+    rooms = demonstration_buffer("MAVSN-v0", 1, 5, **SHORT)
+    with pytest.raises(ValueError, match=r"buffer holds observations of .* for MAVSN-Apartments-v0"):
+        collect_demonstrations("MAVSN-Apartments-v0", 1, 5, buffer=rooms, max_steps=30)
+    with pytest.raises(ValueError, match="capacity is 0"):
+        DemonstrationBuffer(rooms.space, 0)
+    with pytest.raises(ValueError, match=r"observation has keys \['map'\]"):
+        rooms.append({"map": np.zeros(rooms.space["map"].shape, dtype=np.uint8)}, 0, 0.0)
 
 
 def test_labels_are_the_teachers_whoever_acts(model: PPO) -> None:
