@@ -30,8 +30,8 @@ low level says Done by itself), with primitive actions those of agents that have
 (their teacher's Done, once every target is found, is kept: the policy must learn to say it). :func:`clone` fits
 the policy's action log-likelihood to the labels and its value to the returns, so that PPO's
 first advantages are not noise. DAgger's rounds append to one :class:`DemonstrationBuffer`, so the
-data are held once (stacking each round and concatenating it to the earlier ones held two to
-three copies at the peak: 10.7 GB for 83k apartments decisions).
+data are held once (stacking each round and concatenating it to the earlier ones held about
+two copies at the peak: 10.7 GB for 83k apartments decisions, 4.3 GB of data).
 """
 
 from __future__ import annotations
