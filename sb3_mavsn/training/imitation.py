@@ -146,12 +146,11 @@ def collect_demonstrations(
 ) -> Demonstrations:
     """At least ``decisions`` agent decisions on random tasks of the env's task set, labelled by the teacher.
 
-    :param buffer: where the decisions are appended (``None``: a new one); the result is every
-        decision the buffer holds, these and those written before.
-
     :param student: an SB3 model that acts (sampled actions); ``None``: the teacher acts.
     :param noise: with ``student=None``, the fraction of uniformly random actions (sub-goals, or
         primitive actions other than Done, which would end the agent's episode).
+    :param buffer: where the decisions are appended (``None``: a new one); the result is every
+        decision the buffer holds, these and those written before.
 
     Task ``k`` of the run is drawn from a generator seeded with ``seed`` and played with seed
     ``seed + k``, so the same arguments give the same demonstrations.
@@ -175,11 +174,10 @@ def collect_demonstrations(
 
     rng = np.random.default_rng(seed)
     names = list(env.possible_agents)
-    space = env.observation_space(names[0])
     if buffer is None:
-        buffer = DemonstrationBuffer(space, decisions, choices if primitive else None)
-    elif buffer.space != space:
-        raise ValueError(f"buffer holds observations of {buffer.space}; expected {space} for {env_id}")
+        buffer = _empty_buffer(env, decisions)
+    else:
+        _check_buffer_fits(buffer, env, env_id)
     start = buffer.size
     episode = 0
     while buffer.size - start < decisions:
@@ -215,16 +213,38 @@ def _noise_choices(env: Any) -> np.ndarray:
     return choices[choices != Action.DONE] if env.config.action_mode == "primitive" else choices
 
 
+def _noisy(env: Any) -> np.ndarray | None:
+    """:attr:`Demonstrations.noisy` of ``env``'s decisions: the noise's actions if primitive, else ``None``."""
+    return _noise_choices(env) if env.config.action_mode == "primitive" else None
+
+
+def _empty_buffer(env: Any, decisions: int, rounds: int = 1) -> DemonstrationBuffer:
+    """A buffer for ``rounds`` collections of ``decisions`` decisions of ``env``: each may run one
+    episode past ``decisions`` (up to ``num_agents x max_steps`` more), so the capacity allows that
+    and the buffer does not grow (a growth copies the data)."""
+    capacity = rounds * (decisions + env.config.num_agents * env.config.max_steps)
+    return DemonstrationBuffer(env.observation_space(env.possible_agents[0]), capacity, _noisy(env))
+
+
+def _check_buffer_fits(buffer: DemonstrationBuffer, env: Any, env_id: str) -> None:
+    """Refuse a buffer of another observation space or action mode than ``env``'s."""
+    space, noisy = env.observation_space(env.possible_agents[0]), _noisy(env)
+    if buffer.space != space:
+        raise ValueError(f"buffer holds observations of {buffer.space}; expected {space} for {env_id}")
+    if (buffer.noisy is None) != (noisy is None) or (noisy is not None and not np.array_equal(buffer.noisy, noisy)):
+        raise ValueError(
+            f"buffer holds decisions whose noise draws from {buffer.noisy}; expected {noisy} for {env_id} "
+            f"(action_mode={env.config.action_mode!r})"
+        )
+
+
 def demonstration_buffer(
     env_id: str, num_agents: int, decisions: int, rounds: int = 1, **options: Any
 ) -> DemonstrationBuffer:
     """An empty :class:`DemonstrationBuffer` for ``rounds`` collections of ``decisions`` decisions of
-    ``env_id``: each may run one episode past ``decisions`` (up to ``num_agents x max_steps`` more),
-    so the capacity allows that and the buffer does not grow (a growth copies the data)."""
+    ``env_id`` with these options (see :func:`_empty_buffer`)."""
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-    noisy = _noise_choices(env) if env.config.action_mode == "primitive" else None
-    capacity = rounds * (decisions + num_agents * env.config.max_steps)
-    buffer = DemonstrationBuffer(env.observation_space(env.possible_agents[0]), capacity, noisy)
+    buffer = _empty_buffer(env, decisions, rounds)
     env.close()
     return buffer
 

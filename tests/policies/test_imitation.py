@@ -68,6 +68,8 @@ def test_a_buffer_refuses_what_does_not_fit_it() -> None:
     rooms = demonstration_buffer("MAVSN-v0", 1, 5, **SHORT)
     with pytest.raises(ValueError, match=r"buffer holds observations of .* for MAVSN-Apartments-v0"):
         collect_demonstrations("MAVSN-Apartments-v0", 1, 5, buffer=rooms, max_steps=30)
+    with pytest.raises(ValueError, match=r"noise draws from None; expected \[0 1 2 3 4 5\].*action_mode='primitive'"):
+        collect_demonstrations("MAVSN-v0", 1, 5, buffer=rooms, action_mode="primitive", **SHORT)
     with pytest.raises(ValueError, match="capacity is 0"):
         DemonstrationBuffer(rooms.space, 0)
     with pytest.raises(ValueError, match=r"observation has keys \['map'\]"):
