@@ -180,9 +180,9 @@ def evaluate(
 ) -> list[EpisodeRecord]:
     """Run every (objects, N) cell on the same tasks; N = 1 too, unless ``single`` is false (EI needs it).
 
-    :param workers: processes the tasks of a cell are split over. Every episode's seed depends on
-        its task only, so the records equal those of ``workers=1``; the factory must then pickle
-        (a :class:`ControllerSpec`).
+    :param workers: processes the tasks of a cell are split over, in small jobs (:func:`task_chunks`)
+        with a progress bar over tasks. Every episode's seed depends on its task only, so the
+        records equal those of ``workers=1``; the factory must then pickle (a :class:`ControllerSpec`).
     :param diagnoses: when given, every episode is traced and its diagnosis appended, in the
         order of the records (the records stay the same).
     :param video: a folder that gets one video per episode (:mod:`sb3_mavsn.video`; the records stay the same).
@@ -210,7 +210,7 @@ def evaluate(
                     factory = controller_factory(env.config)
                     records += run_tasks(env, factory, indices, seed, progress, diagnoses, video)
                 else:  # a worker that dies raises BrokenProcessPool here instead of hanging
-                    chunks = [[int(i) for i in c] for c in np.array_split(indices, workers) if len(c)]
+                    chunks = task_chunks(indices, workers)
                     traced = diagnoses is not None
                     jobs = [
                         pool.submit(
@@ -218,16 +218,30 @@ def evaluate(
                         )
                         for chunk in chunks
                     ]
-                    for job in jobs:
-                        chunk_records, chunk_diagnoses = job.result()
-                        records += chunk_records
-                        if diagnoses is not None:
-                            diagnoses += chunk_diagnoses
+                    desc = f"{objects_set} N={n}"
+                    with tqdm(total=len(indices), desc=desc, disable=not progress, leave=False) as bar:
+                        for job, chunk in zip(jobs, chunks, strict=True):  # in task order: the records of one worker
+                            chunk_records, chunk_diagnoses = job.result()
+                            records += chunk_records
+                            if diagnoses is not None:
+                                diagnoses += chunk_diagnoses
+                            bar.update(len(chunk))
                 env.close()
     finally:
         if pool is not None:
             pool.shutdown(wait=True, cancel_futures=True)
     return records
+
+
+CHUNKS_PER_WORKER = 8
+"""A cell's tasks are cut into this many jobs per worker, handed out as workers free up, so that
+one worker's longer episodes do not leave the others idle at the end of the cell."""
+
+
+def task_chunks(indices: Sequence[int], workers: int) -> list[list[int]]:
+    """``indices`` in order, cut into at most ``workers * CHUNKS_PER_WORKER`` contiguous jobs of near-equal size."""
+    jobs = min(len(indices), workers * CHUNKS_PER_WORKER)
+    return [[int(i) for i in chunk] for chunk in np.array_split(np.asarray(indices), jobs)] if jobs else []
 
 
 def _cell_env(env_id: str, n: int, objects_set: str, options: dict[str, object], video: str | None = None) -> object:

@@ -203,6 +203,16 @@ def test_two_workers_give_the_records_of_one(spec: ControllerSpec) -> None:
     assert one == two and len(one) == 6
 
 
+@pytest.mark.parametrize(("tasks", "workers"), [(200, 2), (7, 2), (3, 4), (17, 1), (0, 2)])
+def test_task_chunks_cover_the_tasks_in_order_in_small_even_jobs(tasks: int, workers: int) -> None:
+    indices = list(range(5, 5 + 3 * tasks, 3))
+    chunks = evaluate.task_chunks(indices, workers)
+    assert [i for chunk in chunks for i in chunk] == indices
+    assert len(chunks) == min(tasks, workers * evaluate.CHUNKS_PER_WORKER)
+    sizes = {len(chunk) for chunk in chunks}
+    assert not chunks or (max(sizes) - min(sizes) <= 1 and min(sizes) >= 1)
+
+
 def test_workers_must_be_positive() -> None:
     with pytest.raises(ValueError, match="workers is 0"):
         evaluate.evaluate("MAVSN-v0", ControllerSpec(), [1], episodes=1, workers=0)
