@@ -80,19 +80,15 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
         self.pose = linear_relu(spaces["pose"].shape[0], embed)
         self.action = linear_relu(spaces["last_action"].shape[0], embed)
         self.targets = linear_relu(spaces["targets"].shape[0], embed)
-        coords = (torch.arange(rows) + 0.5) * (2.0 / rows) - 1.0  # cell centres, as the pose scales x and z
-        self.register_buffer("coords", torch.stack(torch.meshgrid(coords, coords, indexing="ij")), persistent=False)
+        self.register_buffer("planes", _position_planes_of_every_cell(rows), persistent=False)
 
     def position_planes(self, pose: torch.Tensor) -> torch.Tensor:
-        """``(B, 4, G, G)``: the agent's cell one-hot (from pose x, z in -1..1), distance, coordinates."""
+        """``(B, 4, G, G)``: the agent's cell one-hot (from pose x, z in -1..1), distance, coordinates.
+
+        Looked up in a table of every cell's planes: they depend on the cell only, and building
+        them per forward cost a tenth of a batch-1 forward."""
         cell = ((pose[:, :2] + 1.0) * 0.5 * self.grid).floor().long().clamp(0, self.grid - 1)
-        own = torch.zeros(pose.shape[0], self.grid * self.grid, device=pose.device)
-        own[torch.arange(pose.shape[0], device=pose.device), cell[:, 0] * self.grid + cell[:, 1]] = 1.0
-        own = own.view(-1, 1, self.grid, self.grid)
-        centre = (cell.float() + 0.5) * (2.0 / self.grid) - 1.0
-        coords = self.coords.expand(pose.shape[0], -1, -1, -1)
-        distance = (coords - centre[:, :, None, None]).square().sum(dim=1, keepdim=True).sqrt() * 0.5
-        return torch.cat([own, distance, coords], dim=1)
+        return self.planes[cell[:, 0] * self.grid + cell[:, 1]]
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         maps = observations["map"].float() / MAP_CAP
@@ -107,6 +103,17 @@ class SpatialMapFeaturesExtractor(BaseFeaturesExtractor):
             self.targets(observations["targets"]),
         ]
         return torch.cat([cells.flatten(1), pooled, *embeds], dim=1)
+
+
+def _position_planes_of_every_cell(grid: int) -> torch.Tensor:
+    """``(G * G, 4, G, G)``: for the agent in cell ``u * G + v``, its cell one-hot, every cell's
+    distance from it (in map sides) and the row and column coordinates of the cell centres in -1..1."""
+    centres = (torch.arange(grid) + 0.5) * (2.0 / grid) - 1.0  # cell centres, as the pose scales x and z
+    coords = torch.stack(torch.meshgrid(centres, centres, indexing="ij"))
+    own = torch.eye(grid * grid).view(-1, 1, grid, grid)
+    agent = coords.flatten(1).T  # (G * G, 2): the centre of the agent's cell
+    distance = (coords - agent[:, :, None, None]).square().sum(dim=1, keepdim=True).sqrt() * 0.5
+    return torch.cat([own, distance, coords.expand(grid * grid, -1, -1, -1)], dim=1)
 
 
 class SpatialHeads(nn.Module):

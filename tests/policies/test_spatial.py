@@ -50,6 +50,18 @@ def test_own_cell_plane_marks_the_pose_cell() -> None:
     assert torch.all(own.flatten(1).sum(1) == 1)
 
 
+def test_distance_and_coordinate_planes_are_those_of_the_cell_centres() -> None:
+    space = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=1).observation_space("agent_0")
+    extractor = SpatialMapFeaturesExtractor(space)
+    planes = extractor.position_planes(torch.tensor([[0.0, 0.2, 0, 1, 0], [-1.0, 0.999, 0, 1, 0]]))
+    centre = (torch.arange(16) + 0.5) / 8 - 1
+    assert torch.equal(planes[0, 2], centre[:, None].expand(16, 16))
+    assert torch.equal(planes[1, 3], centre[None, :].expand(16, 16))
+    for plane, (u, v) in zip(planes[:, 1], [(8, 9), (0, 15)], strict=True):
+        expected = ((centre[:, None] - centre[u]) ** 2 + (centre[None, :] - centre[v]) ** 2).sqrt() / 2
+        assert torch.allclose(plane, expected) and plane[u, v] == 0
+
+
 def test_logits_are_local_a_map_change_moves_nearby_logits_most() -> None:
     """A change in one corner cell of the map moves the logits near that corner more than far away."""
     env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=1)
