@@ -233,7 +233,7 @@ def evaluate(
     return records
 
 
-CHUNKS_PER_WORKER = 8
+CHUNKS_PER_WORKER = 16
 """A cell's tasks are cut into this many jobs per worker, handed out as workers free up, so that
 one worker's longer episodes do not leave the others idle at the end of the cell."""
 
