@@ -220,7 +220,7 @@ def evaluate(
                     ]
                     desc = f"{objects_set} N={n}"
                     with tqdm(total=len(indices), desc=desc, disable=not progress, leave=False) as bar:
-                        for job, chunk in zip(jobs, chunks, strict=True):  # in task order: the records of one worker
+                        for job, chunk in zip(jobs, chunks, strict=True):  # in task order, as one process gives them
                             chunk_records, chunk_diagnoses = job.result()
                             records += chunk_records
                             if diagnoses is not None:
