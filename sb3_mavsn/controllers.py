@@ -21,6 +21,7 @@ import numpy as np
 
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.envs.spaces import EXPLORED_CHANNEL, OCCUPIED_CHANNEL, TARGET_CHANNEL, action_space
+from sb3_mavsn.processes import torch_threads
 
 
 class Controller(Protocol):
@@ -126,15 +127,17 @@ class PolicyController:
         self._rng = np.random.default_rng(seed)
 
     def act(self, agent: int, observation: dict[str, np.ndarray]) -> int:
-        if self.deterministic:
-            action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
-            return int(action)
-        import torch
+        """The agent's action, from a forward pass on one torch thread (the same in every process)."""
+        with torch_threads(1):
+            if self.deterministic:
+                action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
+                return int(action)
+            import torch
 
-        policy = self.model.policy  # type: ignore[attr-defined]
-        tensor, _ = policy.obs_to_tensor(observation)
-        with torch.no_grad():
-            probs = policy.get_distribution(tensor).distribution.probs[0].double().numpy()
+            policy = self.model.policy  # type: ignore[attr-defined]
+            tensor, _ = policy.obs_to_tensor(observation)
+            with torch.no_grad():
+                probs = policy.get_distribution(tensor).distribution.probs[0].double().numpy()
         return int(self._rng.choice(len(probs), p=probs / probs.sum()))
 
 

@@ -1,8 +1,11 @@
-"""Worker processes share the cores with their parent: the one setting every worker starts with."""
+"""Torch's thread count: the one setting every worker process starts with, and the one a trained
+policy's forward pass always runs under."""
 
 from __future__ import annotations
 
+import contextlib
 import os
+from collections.abc import Iterator
 
 
 def one_torch_thread() -> None:
@@ -12,3 +15,23 @@ def one_torch_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+@contextlib.contextmanager
+def torch_threads(count: int) -> Iterator[None]:
+    """Run the block with torch on ``count`` threads, restoring the process's count afterwards.
+
+    A forward pass can round differently with another thread count (the shipped apartments
+    policy's probabilities move by up to 8e-6 between one and two threads), enough to flip a
+    sampled action now and then; a fixed count makes evaluation the same in every process.
+    """
+    import torch
+
+    threads = torch.get_num_threads()
+    if threads != count:
+        torch.set_num_threads(count)
+    try:
+        yield
+    finally:
+        if threads != count:
+            torch.set_num_threads(threads)

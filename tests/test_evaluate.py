@@ -172,6 +172,27 @@ def test_policy_actions_are_sampled_reproducibly_or_taken_as_argmax() -> None:
     assert {argmax.act(0, observation) for _ in range(3)} == {int(expected)}
 
 
+def test_policy_forward_runs_on_one_torch_thread_whatever_the_process_uses() -> None:
+    """Evaluation in one process and in one-thread workers must draw the same actions."""
+    import torch
+
+    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=1, split="test")
+    observation = env.reset(seed=0, options={"task_index": 0})[0]["agent_0"]
+    controllers = [PolicyController("pretrained"), PolicyController("pretrained", deterministic=True)]
+    seen: list[int] = []
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        for controller in controllers:
+            extractor = controller.model.policy.features_extractor
+            hook = extractor.register_forward_pre_hook(lambda *_: seen.append(torch.get_num_threads()))
+            controller.act(0, observation)
+            hook.remove()
+        assert seen == [1, 1] and torch.get_num_threads() == 2  # one thread inside, the process's count after
+    finally:
+        torch.set_num_threads(threads)
+
+
 def test_compare_prints_one_table_of_earlier_results(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     records = [
         EpisodeRecord(objects, n, 0, 20, 1, True, 40 // n, 10) for objects in ("known", "unknown") for n in (1, 2)

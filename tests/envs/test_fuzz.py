@@ -36,6 +36,7 @@ from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, raw_map_bytes
 from sb3_mavsn.envs.config import ACTION_MODES, CODECS, MAP_EVIDENCE, MAP_EXTENT, OBSERVATIONS, SEGMENTATIONS, SHARING
 from sb3_mavsn.envs.registration import suite_specs
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE
+from sb3_mavsn.processes import torch_threads
 from sb3_mavsn.scenes import load_scene
 from sb3_mavsn.sim.navgrid import reachable_mask
 
@@ -174,10 +175,8 @@ def run_episode(env: Any, seed: int, action_seed: int, teacher: float) -> tuple[
 @pytest.fixture(autouse=True, scope="module")
 def one_torch_thread() -> Any:
     """The learned segmenter on one thread: on a shared 2-core machine two threads run it 10x slower."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+    with torch_threads(1):
+        yield
 
 
 @settings(max_examples=12, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])

@@ -10,12 +10,12 @@ from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import torch
 
 import sb3_mavsn
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.envs.knowledge import AgentKnowledge
 from sb3_mavsn.mapping.semantic_map import MapFrame
+from sb3_mavsn.processes import torch_threads
 from sb3_mavsn.sim.render import Renderer
 from sb3_mavsn.testing import box_room
 from sb3_mavsn.world.labels import CATEGORY_IDS, NUM_STRUCTURE_LABELS, category_label
@@ -24,10 +24,8 @@ from sb3_mavsn.world.labels import CATEGORY_IDS, NUM_STRUCTURE_LABELS, category_
 @pytest.fixture(autouse=True, scope="module")
 def one_torch_thread() -> Iterator[None]:
     """The learned segmenter on one thread: on a shared 2-core machine two threads run it 10x slower."""
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(threads)
+    with torch_threads(1):
+        yield
 
 
 def episode_digest(**options: object) -> str:
