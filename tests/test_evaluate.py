@@ -24,6 +24,7 @@ from sb3_mavsn.evaluate import (
     task_indices,
     write_results,
 )
+from sb3_mavsn.processes import torch_threads
 
 FAST = ["--set", "codec=raw"]
 
@@ -180,17 +181,13 @@ def test_policy_forward_runs_on_one_torch_thread_whatever_the_process_uses() -> 
     observation = env.reset(seed=0, options={"task_index": 0})[0]["agent_0"]
     controllers = [PolicyController("pretrained"), PolicyController("pretrained", deterministic=True)]
     seen: list[int] = []
-    threads = torch.get_num_threads()
-    torch.set_num_threads(2)
-    try:
+    with torch_threads(2):
         for controller in controllers:
             extractor = controller.model.policy.features_extractor
             hook = extractor.register_forward_pre_hook(lambda *_: seen.append(torch.get_num_threads()))
             controller.act(0, observation)
             hook.remove()
         assert seen == [1, 1] and torch.get_num_threads() == 2  # one thread inside, the process's count after
-    finally:
-        torch.set_num_threads(threads)
 
 
 def test_compare_prints_one_table_of_earlier_results(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -10,11 +10,11 @@ from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
-import torch
 
 from sb3_mavsn.perception.network import RegionNet, load_weights
 from sb3_mavsn.perception.scores import mean_iou
 from sb3_mavsn.perception.segmenters import Segmenter
+from sb3_mavsn.processes import torch_threads
 from sb3_mavsn.sim.render import View
 from sb3_mavsn.world.labels import CATALOG_DIGEST, NUM_LABELS
 
@@ -119,9 +119,7 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
         f = sample_frames(family, "test", 10, seed=3)
         blank = np.zeros(f.semantic.shape[1:], dtype=np.int32)
         views += [View(c, d, s, blank, h) for c, d, s, h in zip(f.rgb, f.depth, f.semantic, f.horizon, strict=True)]
-    threads = torch.get_num_threads()
-    torch.set_num_threads(1)
-    try:
+    with torch_threads(1):
         for v in views:
             seg.segment(v)
         times = []
@@ -130,8 +128,6 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
                 start = time.perf_counter()
                 seg.segment(v)
                 times.append(time.perf_counter() - start)
-    finally:
-        torch.set_num_threads(threads)
     return 1000.0 * float(np.median(times))
 
 
