@@ -330,6 +330,9 @@ _COMPARISON = (
 )
 """The rows of Tables I and II: the paper's, then this project's two reference controllers."""
 
+_ABLATION = ("ours-no-semmap", "ours-no-sp", "ours-no-hiedec", "ours")
+"""The rows of Table III: the three ablations, then the full method."""
+
 TABLES: dict[str, Table] = {
     "table1": Table(
         "table1",
@@ -349,8 +352,15 @@ TABLES: dict[str, Table] = {
         "table3",
         "Table III: ablation in AI2-THOR (rooms)",
         "rooms",
-        ("ours-no-semmap", "ours-no-sp", "ours-no-hiedec", "ours"),
+        _ABLATION,
         _PAPER_III,
+    ),
+    "table3-apartments": Table(
+        "table3-apartments",
+        "Table III's ablation in apartments (this project's; the paper runs it in AI2-THOR only)",
+        "apartments",
+        _ABLATION,
+        {},
     ),
 }
 """The paper's tables by command-line name."""

@@ -1,4 +1,7 @@
-"""``python -m sb3_mavsn.reproduce table1|table2|table3``: the paper's tables, our figures beside the paper's.
+"""``python -m sb3_mavsn.reproduce TABLE``: the paper's tables, our figures beside the paper's.
+
+``TABLE`` is ``table1`` (rooms), ``table2`` (apartments), ``table3`` (the ablation, rooms) or
+``table3-apartments`` (the same ablation on apartments, which the paper lacks: no paper figures).
 
 Example::
 
@@ -21,9 +24,10 @@ shipped segmenter and codec); a later run with the same settings reuses it (one 
 row says so), so a long table survives being stopped, can be built a few cells at a time
 (``--agents 1 3 --objects known`` now, ``--objects unknown`` later, then the whole table, which
 evaluates only the cells not kept yet), and Tables I and III, both on rooms, share their ``ours``
-cells. ``--rows SLUG ...`` evaluates only those rows' cells that are not kept and shows the other
-rows' kept cells (the rest as missing); ``--fresh`` evaluates again, reusing no kept cell. The key
-does not see code changes within a version: use ``--fresh`` after changing the package.
+cells (``table3-apartments`` shares Table II's). ``--rows SLUG ...`` evaluates only those rows'
+cells that are not kept and shows the other rows' kept cells (the rest as missing); ``--fresh``
+evaluates again, reusing no kept cell. The key does not see code changes within a version: use
+``--fresh`` after changing the package.
 """
 
 from __future__ import annotations

@@ -95,7 +95,7 @@ def test_every_shipped_weights_folder_is_a_trainable_method_on_a_suite_with_a_ca
     ("call", "named"),
     [
         (lambda: method("oursx"), "'oursx'; expected one of ['central'"),
-        (lambda: table("table4"), "'table4'; expected one of ['table1', 'table2', 'table3']"),
+        (lambda: table("table4"), "'table4'; expected one of ['table1', 'table2', 'table3', 'table3-apartments']"),
         (lambda: method("ours").weights_for("houses"), "'houses'; expected one of ['apartments', 'rooms']"),
     ],
 )
@@ -125,6 +125,9 @@ def test_paper_figures_match_the_tex_cells_checked_by_hand() -> None:
     assert TABLES["table3"].paper_cell("ours-no-hiedec", "unknown", 4) == {"SR": 42.39, "SPL": 15.66, "EI": 38.80}
     assert TABLES["table1"].paper_cell("random", "known", 1) == {"SR": 8.02, "SPL": 3.12, "EI": None}
     assert TABLES["table1"].paper_cell("frontier", "known", 1) is None  # ours, not the paper's
+    ablation = TABLES["table3-apartments"]  # the paper has no ablation on RoboTHOR: no figures to borrow
+    assert (ablation.suite, ablation.rows) == ("apartments", TABLES["table3"].rows)
+    assert ablation.paper_cell("ours-no-sp", "known", 3) is None
     for entry in TABLES.values():  # every row parses to 15 figures, EI undefined at N = 1 only
         for objects, rows in entry.paper.items():
             for slug in rows:
