@@ -233,7 +233,7 @@ def _figures(text: str) -> Figures:
 
 @dataclass(frozen=True)
 class Table:
-    """One table of the paper: its suite, its rows in the paper's order and its figures.
+    """One table of the paper (or its ablation on the other suite): its suite, rows and the paper's figures.
 
     :param rows: method slugs, the paper's rows first, then this project's extra reference rows.
     :param paper: per objects set and slug, the paper's row as it prints it (15 figures, see
@@ -363,7 +363,7 @@ TABLES: dict[str, Table] = {
         {},
     ),
 }
-"""The paper's tables by command-line name."""
+"""The paper's tables, and Table III's rows on apartments (no paper figures), by command-line name."""
 
 
 def table(name: str) -> Table:
