@@ -25,9 +25,10 @@ row says so), so a long table survives being stopped, can be built a few cells a
 (``--agents 1 3 --objects known`` now, ``--objects unknown`` later, then the whole table, which
 evaluates only the cells not kept yet), and Tables I and III, both on rooms, share their ``ours``
 cells (``table3-apartments`` shares Table II's). ``--rows SLUG ...`` evaluates only those rows'
-cells that are not kept and shows the other rows' kept cells (the rest as missing); ``--fresh``
-evaluates again, reusing no kept cell. The key does not see code changes within a version: use
-``--fresh`` after changing the package.
+cells that are not kept and shows the other rows' kept cells (the rest as missing); ``--kept``
+evaluates nothing and shows every kept cell (e.g. ``--out docs/results/rooms``, the cells behind
+the README's tables); ``--fresh`` evaluates again, reusing no kept cell. The key does not see
+code changes within a version: use ``--fresh`` after changing the package.
 """
 
 from __future__ import annotations
@@ -133,7 +134,11 @@ def reproduce(
                 f"{os.path.join(folder, ROWS, slug)} (same settings; --fresh evaluates again)"  # type: ignore[arg-type]
             )
         if not records:
-            reason = "not evaluated in this run (not in --rows, and no cell kept with these settings)"
+            reason = (
+                "no cell kept with these settings (--kept evaluates nothing)"
+                if only is not None and not only
+                else "not evaluated in this run (not in --rows, and no cell kept with these settings)"
+            )
             why[slug] = method(slug).missing(entry.suite) or reason
         out[slug] = _cells(records, objects, agents)
     return out
@@ -332,8 +337,13 @@ def main(argv: list[str] | None = None) -> int:
         "--rows", nargs="+", default=None, metavar="SLUG", help="evaluate only these rows; others kept or missing"
     )
     parser.add_argument("--fresh", action="store_true", help="evaluate again, reusing no cell kept in --out/rows")
+    parser.add_argument(
+        "--kept", action="store_true", help="evaluate nothing: the table of the cells kept in --out/rows"
+    )
     args = parser.parse_args(argv)
     entry = table(args.table)
+    if args.kept and (args.rows is not None or args.fresh):
+        raise ValueError("--kept evaluates nothing; expected it without --rows and --fresh")
     for n in args.agents:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")
@@ -345,8 +355,9 @@ def main(argv: list[str] | None = None) -> int:
     overrides = parse_options(args.set)
     folder = args.out or os.path.join("runs", "reproduce", entry.suite)
     skipped: dict[str, str] = {}
+    rows = () if args.kept else args.rows
     cells = reproduce(
-        entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, folder, args.rows, skipped,
+        entry, agents, objects, args.episodes, args.seed, args.workers, not args.json, folder, rows, skipped,
         args.fresh, functools.partial(print, file=sys.stderr), **overrides,
     )  # fmt: skip
     body = {"table": entry.name, "suite": entry.suite, "episodes": args.episodes, "seed": args.seed, "cells": cells}

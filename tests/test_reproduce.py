@@ -195,6 +195,8 @@ def test_reproduce_json_is_one_object_in_the_schema(
         (["table3", "--agents", "6"], "--agents 6"),
         (["table3", "--episodes", "0"], "--episodes 0"),
         (["table3", "--set", "max_step=20"], "max_step"),
+        (["table3", "--kept", "--rows", "ours"], "--kept"),
+        (["table3", "--kept", "--fresh"], "--kept"),
     ],
 )
 def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pytest.CaptureFixture[str]) -> None:
@@ -311,3 +313,44 @@ def test_only_the_named_rows_are_evaluated(
     assert "Random sub-goal (random-subgoal): missing, not evaluated in this run" in out
     assert run_cli(main, ["table1", *TINY, "--rows", "frontierx"]) == 2
     assert "row 'frontierx' is not in table1; expected some of ['random'" in capsys.readouterr().err
+
+
+def test_kept_evaluates_nothing_and_shows_every_kept_cell(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import sb3_mavsn.reproduce as reproduce_module
+
+    assert run_cli(main, ["table1", *TINY, "--out", str(tmp_path), "--rows", "frontier"]) == 0
+    made = capsys.readouterr().out
+    evaluated: list[str] = []
+    monkeypatch.setattr(reproduce_module, "evaluate", lambda *a, **k: evaluated.append(a[1]))
+    assert run_cli(main, ["table1", *TINY, "--out", str(tmp_path), "--kept"]) == 0
+    shown = capsys.readouterr().out
+    assert evaluated == []
+    frontier = [line for line in made.splitlines() if "| Frontier |" in line]
+    assert frontier and all(line in shown for line in frontier)
+    assert "| Known objects | Random sub-goal | missing | missing" in shown
+    assert "Random sub-goal (random-subgoal): missing, no cell kept with these settings (--kept" in shown
+
+
+RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
+
+
+def _kept_result_files() -> list[Path]:
+    return sorted(RESULTS.glob("*/rows/*/*.json"))
+
+
+@pytest.mark.parametrize("path", _kept_result_files(), ids=lambda p: str(p.relative_to(RESULTS)))
+def test_results_kept_in_the_repository_were_made_with_the_shipped_weights(path: Path) -> None:
+    """A cell behind the README's tables goes stale when a method's weights, the segmenter or the
+    codec change (its key no longer matches, so ``reproduce --kept`` stops showing it)."""
+    from sb3_mavsn.reproduce import cell_key
+
+    body = json.loads(path.read_text())
+    key = body["key"]
+    assert path.parts[-4] == key["suite"] and path.parts[-2] == key["method"]
+    expected = cell_key(key["suite"], key["method"], key["objects"], key["agents"], key["episodes"], key["seed"], {})
+    assert key == expected
+    records = [EpisodeRecord(**r) for r in body["records"]]
+    assert len(records) == key["episodes"]
+    assert {(r.objects, r.num_agents) for r in records} == {(key["objects"], key["agents"])}
