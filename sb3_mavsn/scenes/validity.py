@@ -73,8 +73,7 @@ class FindabilityChecker:
             horizons = sorted(HORIZONS, key=lambda h: abs(h - elevation))
             for yaw in yaws[:3]:
                 for horizon in horizons:
-                    view = self.renderer.render(x, z, yaw, horizon, rgb=False)
-                    if np.count_nonzero(view.instance == ident) >= self.min_pixels:
+                    if self.renderer.instance_pixels(x, z, yaw, horizon, np.array([ident]))[0] >= self.min_pixels:
                         return Pose(gx, gz, yaw, horizon)
         return None
 

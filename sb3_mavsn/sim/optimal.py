@@ -37,29 +37,35 @@ _UNREACHED = np.iinfo(np.int32).max
 
 
 def found_pose_masks(scene: Scene, targets: Sequence[str], width: int = 128, height: int = 128) -> np.ndarray:
-    """Boolean ``(M, nx, nz, 4 yaws, 4 horizons)``: poses from which Found finds target ``m``."""
+    """Boolean ``(M, nx, nz, 4 yaws, 4 horizons)``: poses from which Found finds target ``m``.
+
+    Each pose within reach of some target's instance counts the pixels of those instances once
+    (:meth:`Renderer.instance_pixels`, which casts only the rays that can see them).
+    """
     free = reachable_mask(scene)
     renderer = Renderer(scene, width, height)
     min_pixels = found_min_pixels(width, height)
     masks = np.zeros((len(targets), *free.shape, len(YAWS), len(HORIZONS)), dtype=bool)
     gx, gz = np.nonzero(free)
     wx, wz = grid_to_world(scene.bounds, gx, gz)
+    instances: list[tuple[int, int, tuple[float, float, float, float]]] = []  # (target m, instance id, footprint)
     for m, target in enumerate(targets):
-        instances = [
-            (renderer.object_instance(k), o.footprint) for k, o in enumerate(scene.objects) if o.category == target
-        ]
-        if not instances:
+        objects = [(k, o.footprint) for k, o in enumerate(scene.objects) if o.category == target]
+        found = [(m, renderer.object_instance(k), footprint) for k, footprint in objects]
+        if not found:
             raise ValueError(f"target {target!r} is not present in {scene.name}")
-        for p in range(len(gx)):
-            x, z = float(wx[p]), float(wz[p])
-            near = [ident for ident, rect in instances if footprint_distance(x, z, rect) < FOUND_DISTANCE]
-            if not near:
-                continue
-            for yi, yaw in enumerate(YAWS):
-                for hi, horizon in enumerate(HORIZONS):
-                    counts = np.bincount(renderer.render(x, z, yaw, horizon, rgb=False).instance.ravel())
-                    if any(ident < len(counts) and counts[ident] >= min_pixels for ident in near):
-                        masks[m, gx[p], gz[p], yi, hi] = True
+        instances += found
+    for p in range(len(gx)):
+        x, z = float(wx[p]), float(wz[p])
+        near = [(m, ident) for m, ident, rect in instances if footprint_distance(x, z, rect) < FOUND_DISTANCE]
+        if not near:
+            continue
+        owners = np.array([m for m, _ in near])
+        idents = np.array([ident for _, ident in near])
+        for yi, yaw in enumerate(YAWS):
+            for hi, horizon in enumerate(HORIZONS):
+                seen = renderer.instance_pixels(x, z, yaw, horizon, idents) >= min_pixels
+                masks[owners[seen], gx[p], gz[p], yi, hi] = True
     return masks
 
 

@@ -137,6 +137,26 @@ def _cast_box(
     """
     height = depth.shape[0] // width
     i0, i1, j0, j1 = _screen_rect(cam, rotation, focal, width, height, box, corners)
+    _cast_rect(cam, width, inv_dirs, box, ident, depth, inst, face, i0, i1, j0, j1)
+    return i0, i1, j0, j1
+
+
+@njit(cache=True, fastmath=True)
+def _cast_rect(
+    cam: np.ndarray,
+    width: int,
+    inv_dirs: np.ndarray,
+    box: np.ndarray,
+    ident: int,
+    depth: np.ndarray,
+    inst: np.ndarray,
+    face: np.ndarray,
+    i0: int,
+    i1: int,
+    j0: int,
+    j1: int,
+) -> None:
+    """Draw one box into the pixels of rows ``i0..i1`` and columns ``j0..j1`` (see :func:`_cast_box`)."""
     ax0, ax1 = box[0] - cam[0], box[3] - cam[0]
     ay0, ay1 = box[1] - cam[1], box[4] - cam[1]
     az0, az1 = box[2] - cam[2], box[5] - cam[2]
@@ -165,7 +185,57 @@ def _cast_box(
             row_depth[q] = tmin if hit else old
             row_inst[q] = ident if hit else row_inst[q]
             row_face[q] = f if hit else row_face[q]
-    return i0, i1, j0, j1
+
+
+@njit(cache=True, fastmath=True)
+def count_instance_pixels(
+    cam: np.ndarray,
+    rotation: np.ndarray,
+    focal: float,
+    width: int,
+    dirs: np.ndarray,
+    inv_dirs: np.ndarray,
+    bounds: np.ndarray,
+    ceiling: float,
+    boxes: np.ndarray,
+    box_inst: np.ndarray,
+    targets: np.ndarray,
+    counts: np.ndarray,
+) -> None:
+    """Pixels showing each box ``boxes[targets[t]]`` in the view of ``cam``, into ``counts[t]``.
+
+    The counts of a whole view drawn without bodies (:func:`render_views`), cast only inside the
+    bounding rectangle of the targets' screen rectangles: a box writes only pixels of its own
+    rectangle, so no target shows outside, and inside every pixel is cast as in a whole view.
+    ``dirs`` and ``inv_dirs`` are ``(3, P)`` of the view's orientation, ``rotation`` its rotation.
+    """
+    pixels = dirs.shape[1]
+    height = pixels // width
+    corners = np.empty((8, 3))
+    i0, i1, j0, j1 = height, -1, width, -1
+    for t in range(targets.shape[0]):
+        a0, a1, b0, b1 = _screen_rect(cam, rotation, focal, width, height, boxes[targets[t]], corners)
+        if a0 <= a1:
+            i0, i1, j0, j1 = min(i0, a0), max(i1, a1), min(j0, b0), max(j1, b1)
+    counts[:] = 0
+    if i0 > i1:
+        return
+    depth = np.empty(pixels, dtype=np.float32)
+    inst = np.empty(pixels, dtype=np.int32)
+    face = np.empty(pixels, dtype=np.int8)
+    for i in range(i0, i1 + 1):
+        lo, hi = i * width + j0, i * width + j1 + 1
+        _cast_shell(cam[0], cam[1], cam[2], dirs[:, lo:hi], bounds, ceiling, depth[lo:hi], inst[lo:hi], face[lo:hi])
+    for k in range(boxes.shape[0]):
+        a0, a1, b0, b1 = _screen_rect(cam, rotation, focal, width, height, boxes[k], corners)
+        a0, a1, b0, b1 = max(a0, i0), min(a1, i1), max(b0, j0), min(b1, j1)
+        if a0 <= a1 and b0 <= b1:
+            _cast_rect(cam, width, inv_dirs, boxes[k], box_inst[k], depth, inst, face, a0, a1, b0, b1)
+    for i in range(i0, i1 + 1):
+        for p in range(i * width + j0, i * width + j1 + 1):
+            for t in range(targets.shape[0]):
+                if inst[p] == box_inst[targets[t]]:
+                    counts[t] += 1
 
 
 TEXTURE_TILE = 128

@@ -214,6 +214,40 @@ class Renderer:
         bodies, ids = (_NO_BODIES, self._box_inst[:0]) if others is None else others
         return self._draw([(x, z, yaw_deg, horizon_deg)], bodies, ids, [-1], rgb)[0]
 
+    def instance_pixels(self, x: float, z: float, yaw_deg: float, horizon_deg: float, idents: np.ndarray) -> np.ndarray:
+        """Pixels of each object instance ``idents`` in the view :meth:`render` draws without bodies.
+
+        The counts of ``render(...).instance``, found by casting only the rays that can see the
+        objects (visibility checks: Found poses, scene validity), so many times cheaper.
+
+        :param idents: object instance ids (:meth:`object_instance`).
+        :raises ValueError: for an id that is not an object instance.
+        """
+        idents = np.asarray(idents, dtype=np.int64).reshape(-1)
+        boxes = idents - 3  # the walls' and objects' boxes follow the shell's three instances
+        if np.any((idents < self._first_object) | (idents >= self._first_agent)):
+            bad = idents[(idents < self._first_object) | (idents >= self._first_agent)]
+            raise ValueError(
+                f"instance ids {bad.tolist()} are not objects; expected {self._first_object}..{self._first_agent - 1}"
+            )
+        slot = int(self._rays.slots_of([(yaw_deg, horizon_deg)])[0])
+        counts = np.zeros(len(idents), dtype=np.int64)
+        raycast.count_instance_pixels(
+            np.array([x, self.scene.camera_height, z], dtype=np.float64),
+            self._rays.rotations[slot],
+            self.focal,
+            self.width,
+            self._rays.tables[slot, 0],
+            self._rays.tables[slot, 1],
+            self._bounds,
+            self.scene.wall_height,
+            self._boxes,
+            self._box_inst,
+            boxes,
+            counts,
+        )
+        return counts
+
     def render_agents(
         self,
         positions: np.ndarray,

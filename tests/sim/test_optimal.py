@@ -45,3 +45,36 @@ def test_bad_targets_raise(room) -> None:
         optimal_steps(room, ["Sofa"], [Pose(5, 8, 0)])
     with pytest.raises(ValueError, match=r"1\.\.5"):
         optimal_steps(room, [], [Pose(5, 8, 0)])
+
+
+def test_found_poses_are_those_whose_whole_view_shows_enough_target_pixels() -> None:
+    """The masks (counted on the rays that can see the targets) against whole rendered views."""
+    import numpy as np
+
+    from sb3_mavsn.scenes.families import load_scene
+    from sb3_mavsn.sim.navgrid import HORIZONS, YAWS, grid_to_world, reachable_mask
+    from sb3_mavsn.sim.optimal import found_pose_masks
+    from sb3_mavsn.sim.render import Renderer
+    from sb3_mavsn.sim.simulator import FOUND_DISTANCE, footprint_distance, found_min_pixels
+
+    scene = load_scene("rooms", 17)
+    targets = sorted({o.category for o in scene.objects})[:3]
+    masks = found_pose_masks(scene, targets)
+    renderer, free = Renderer(scene, 128, 128), reachable_mask(scene)
+    expected = np.zeros_like(masks)
+    for gx, gz in zip(*np.nonzero(free), strict=True):
+        x, z = (float(v) for v in grid_to_world(scene.bounds, gx, gz))
+        for m, target in enumerate(targets):
+            near = [
+                renderer.object_instance(k)
+                for k, o in enumerate(scene.objects)
+                if o.category == target and footprint_distance(x, z, o.footprint) < FOUND_DISTANCE
+            ]
+            for yi, yaw in enumerate(YAWS):
+                for hi, horizon in enumerate(HORIZONS):
+                    if near:
+                        counts = np.bincount(renderer.render(x, z, yaw, horizon, rgb=False).instance.ravel())
+                        counts = np.pad(counts, (0, renderer.num_instances))
+                        expected[m, gx, gz, yi, hi] = counts[near].max() >= found_min_pixels(128, 128)
+    assert expected.any(axis=(1, 2, 3, 4)).all()
+    np.testing.assert_array_equal(masks, expected)

@@ -453,3 +453,31 @@ def test_a_new_renderer_reuses_the_bases_of_one_that_is_gone(furnished: Scene, e
     want = Renderer(empty, W, H).render(2.0, 0.4, 0, 30)
     for name in ("rgb", "depth", "semantic", "instance"):
         np.testing.assert_array_equal(getattr(view, name), getattr(want, name))
+
+
+# ------------------------------------------------------------------ visibility counts
+@pytest.mark.parametrize(("family", "index"), [("rooms", 3), ("apartments", 2)])
+def test_instance_pixels_count_what_a_whole_view_shows(family: str, index: int) -> None:
+    """The counts of the rays inside the objects' screen rectangles equal those of the whole
+    view, at every orientation, for objects near, far, behind and hidden."""
+    scene = load_scene(family, index)
+    renderer = Renderer(scene, 128, 128)
+    idents = np.array([renderer.object_instance(k) for k in range(len(scene.objects))])
+    gx, gz = np.nonzero(Simulator(scene, 1).free)
+    rng = np.random.default_rng(index)
+    visible = 0
+    for n in rng.choice(len(gx), size=6, replace=False):
+        x, z = (float(v) for v in grid_to_world(scene.bounds, gx[n], gz[n]))
+        for yaw in YAWS:
+            for horizon in HORIZONS:
+                whole = np.bincount(renderer.render(x, z, yaw, horizon, rgb=False).instance.ravel(), minlength=200)
+                counts = renderer.instance_pixels(x, z, yaw, horizon, idents)
+                np.testing.assert_array_equal(counts, whole[idents])
+                visible += int((counts > 0).sum())
+    assert visible > 50  # the poses see objects, not only walls
+
+
+def test_instance_pixels_refuse_ids_that_are_not_objects(furnished: Scene) -> None:
+    renderer = Renderer(furnished, W, H)
+    with pytest.raises(ValueError, match=r"instance ids \[2\] are not objects; expected 4\.\."):
+        renderer.instance_pixels(1.0, 1.0, 0, 0, np.array([renderer.object_instance(0), 2]))
