@@ -20,15 +20,16 @@ and EI against N per method; needs matplotlib, the ``plots`` extra, else skipped
 Each (row, objects set, N) cell is also kept, with its episodes, in
 ``rows/<slug>/<objects>-N<n>-<digest>.json`` as soon as it is evaluated, with what it depends on
 (suite, tasks, seed, options, the package version, the SHA-256 of the row's weights and of the
-shipped segmenter and codec); a later run with the same settings reuses it (one line on stderr per
-row says so), so a long table survives being stopped, can be built a few cells at a time
-(``--agents 1 3 --objects known`` now, ``--objects unknown`` later, then the whole table, which
-evaluates only the cells not kept yet), and Tables I and III, both on rooms, share their ``ours``
-cells (``table3-apartments`` shares Table II's). ``--rows SLUG ...`` evaluates only those rows'
-cells that are not kept and shows the other rows' kept cells (the rest as missing); ``--kept``
-evaluates nothing and shows every kept cell (e.g. ``--out docs/results/rooms``, the cells behind
-the README's tables); ``--fresh`` evaluates again, reusing no kept cell. The key does not see
-code changes within a version: use ``--fresh`` after changing the package.
+shipped segmenter and codec) and its wall time (``timing``); a later run with the same settings
+reuses it (one line on stderr per row says so), so a long table survives being stopped, can be
+built a few cells at a time (``--agents 1 3 --objects known`` now, ``--objects unknown`` later,
+then the whole table, which evaluates only the cells not kept yet), and Tables I and III, both
+on rooms, share their ``ours`` cells (``table3-apartments`` shares Table II's). ``--rows SLUG
+...`` evaluates only those rows' cells that are not kept and shows the other rows' kept cells
+(the rest as missing); ``--kept`` evaluates nothing and shows every kept cell (e.g. ``--out
+docs/results/rooms``, the cells behind the README's tables); ``--fresh`` evaluates again,
+reusing no kept cell. The key does not see code changes within a version: use ``--fresh`` after
+changing the package.
 """
 
 from __future__ import annotations
@@ -42,6 +43,7 @@ import json
 import math
 import os
 import sys
+import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict
 from pathlib import Path
@@ -114,6 +116,7 @@ def reproduce(
                     reused += 1
                 elif evaluating:
                     options = {**method(slug).options, **overrides}
+                    start = time.perf_counter()
                     cell = evaluate(
                         SUITES[entry.suite],
                         spec,
@@ -126,7 +129,8 @@ def reproduce(
                         single=False,
                         **options,
                     )
-                    _keep_cell(folder, key, cell)
+                    seconds = round(time.perf_counter() - start, 1)
+                    _keep_cell(folder, key, cell, {"seconds": seconds, "workers": workers})
                     records += cell
         if reused and log is not None:
             log(
@@ -144,13 +148,16 @@ def reproduce(
     return out
 
 
-def _keep_cell(folder: str | None, key: dict[str, object], records: Sequence[EpisodeRecord]) -> None:
-    """Write one cell's episodes to ``folder`` (when given), atomically, under its key."""
+def _keep_cell(
+    folder: str | None, key: dict[str, object], records: Sequence[EpisodeRecord], timing: dict[str, object]
+) -> None:
+    """Write one cell's episodes to ``folder`` (when given), atomically, under its key, with how
+    long they took (``timing``: wall ``seconds`` on ``workers`` processes; not part of the key)."""
     if folder is None:
         return
     path = _cell_path(folder, key)
     os.makedirs(os.path.dirname(path), exist_ok=True)
-    body = {"key": key, "records": [asdict(r) for r in records]}
+    body = {"key": key, "timing": timing, "records": [asdict(r) for r in records]}
     atomic_write_bytes(path, json.dumps(body, indent=1, allow_nan=False).encode())
 
 

@@ -217,6 +217,7 @@ def test_cells_are_kept_and_reused_only_for_the_same_settings(
     kept = json.loads(kept_files[1].read_text())
     assert kept["key"]["method"] == "ours" and kept["key"]["agents"] == 2 and kept["key"]["episodes"] == 1
     assert len(kept["key"]["weights_sha256"]) == 64 and len(kept["records"]) == 1
+    assert kept["timing"]["workers"] == 1 and kept["timing"]["seconds"] > 0  # beside the key, not in it
     assert kept["key"]["version"] == sb3_mavsn.__version__ and set(kept["key"]["networks_sha256"]) == {
         "segmenter",
         "codec",
