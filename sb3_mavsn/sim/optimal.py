@@ -50,8 +50,9 @@ def found_pose_masks(scene: Scene, targets: Sequence[str], width: int = 128, hei
     wx, wz = grid_to_world(scene.bounds, gx, gz)
     instances: list[tuple[int, int, tuple[float, float, float, float]]] = []  # (target m, instance id, footprint)
     for m, target in enumerate(targets):
-        objects = [(k, o.footprint) for k, o in enumerate(scene.objects) if o.category == target]
-        found = [(m, renderer.object_instance(k), footprint) for k, footprint in objects]
+        found = [
+            (m, renderer.object_instance(k), o.footprint) for k, o in enumerate(scene.objects) if o.category == target
+        ]
         if not found:
             raise ValueError(f"target {target!r} is not present in {scene.name}")
         instances += found

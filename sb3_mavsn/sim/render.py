@@ -224,9 +224,8 @@ class Renderer:
         :raises ValueError: for an id that is not an object instance.
         """
         idents = np.asarray(idents, dtype=np.int64).reshape(-1)
-        boxes = idents - 3  # the walls' and objects' boxes follow the shell's three instances
-        if np.any((idents < self._first_object) | (idents >= self._first_agent)):
-            bad = idents[(idents < self._first_object) | (idents >= self._first_agent)]
+        bad = idents[(idents < self._first_object) | (idents >= self._first_agent)]
+        if bad.size:
             raise ValueError(
                 f"instance ids {bad.tolist()} are not objects; expected {self._first_object}..{self._first_agent - 1}"
             )
@@ -243,7 +242,7 @@ class Renderer:
             self.scene.wall_height,
             self._boxes,
             self._box_inst,
-            boxes,
+            idents - self._box_inst[0],  # box k (walls, then objects) is instance _box_inst[k]
             counts,
         )
         return counts

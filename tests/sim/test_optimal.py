@@ -73,8 +73,8 @@ def test_found_poses_are_those_whose_whole_view_shows_enough_target_pixels() -> 
             for yi, yaw in enumerate(YAWS):
                 for hi, horizon in enumerate(HORIZONS):
                     if near:
-                        counts = np.bincount(renderer.render(x, z, yaw, horizon, rgb=False).instance.ravel())
-                        counts = np.pad(counts, (0, renderer.num_instances))
+                        view = renderer.render(x, z, yaw, horizon, rgb=False)
+                        counts = np.bincount(view.instance.ravel(), minlength=renderer.num_instances)
                         expected[m, gx, gz, yi, hi] = counts[near].max() >= found_min_pixels(128, 128)
     assert expected.any(axis=(1, 2, 3, 4)).all()
     np.testing.assert_array_equal(masks, expected)

@@ -470,7 +470,8 @@ def test_instance_pixels_count_what_a_whole_view_shows(family: str, index: int) 
         x, z = (float(v) for v in grid_to_world(scene.bounds, gx[n], gz[n]))
         for yaw in YAWS:
             for horizon in HORIZONS:
-                whole = np.bincount(renderer.render(x, z, yaw, horizon, rgb=False).instance.ravel(), minlength=200)
+                view = renderer.render(x, z, yaw, horizon, rgb=False)
+                whole = np.bincount(view.instance.ravel(), minlength=renderer.num_instances)
                 counts = renderer.instance_pixels(x, z, yaw, horizon, idents)
                 np.testing.assert_array_equal(counts, whole[idents])
                 visible += int((counts > 0).sum())
