@@ -42,15 +42,18 @@ def spl(success: Sequence[bool], optimal: Sequence[float], actual: Sequence[floa
     return float(np.mean(r * lengths / np.maximum(steps, lengths)))
 
 
-def efficiency_improvement(
+def efficiency_ratios(
     multi_success: Sequence[bool],
     multi_steps: Sequence[float],
     single_success: Sequence[bool],
     single_steps: Sequence[float],
-) -> float:
-    """EI = mean of ``(E_i - D_i) / E_i`` over tasks that both the team and the single agent solved.
+) -> np.ndarray:
+    """The per-task terms ``(E_i - D_i) / E_i`` of EI, in task order, for the tasks that both the
+    team and the single agent solved; EI is their mean. Each is at most 1 and unbounded below (a
+    team 10x slower than the lone agent gives -9), so a few tasks can rule the mean: look at these
+    terms, or their median, before reading EI.
 
-    :returns: NaN when no task was solved by both (the paper prints "-").
+    :raises ValueError: for sequences of different lengths.
     """
     rm, dm, rs, es = _arrays(
         {
@@ -61,6 +64,19 @@ def efficiency_improvement(
         }
     )
     both = (rm > 0) & (rs > 0)
-    if not both.any():
-        return float("nan")
-    return float(np.mean((es[both] - dm[both]) / es[both]))
+    return (es[both] - dm[both]) / es[both]
+
+
+def efficiency_improvement(
+    multi_success: Sequence[bool],
+    multi_steps: Sequence[float],
+    single_success: Sequence[bool],
+    single_steps: Sequence[float],
+) -> float:
+    """EI = mean of ``(E_i - D_i) / E_i`` over tasks that both the team and the single agent solved
+    (:func:`efficiency_ratios`).
+
+    :returns: NaN when no task was solved by both (the paper prints "-").
+    """
+    ratios = efficiency_ratios(multi_success, multi_steps, single_success, single_steps)
+    return float(np.mean(ratios)) if len(ratios) else float("nan")

@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
+from sb3_mavsn.metrics import efficiency_improvement, efficiency_ratios, spl, success_rate
 
 
 def test_success_rate_is_the_fraction_of_successes() -> None:
@@ -35,3 +35,14 @@ def test_ei_averages_over_tasks_both_solved() -> None:
 
 def test_ei_is_nan_when_no_task_is_solved_by_both() -> None:
     assert math.isnan(efficiency_improvement([True], [3], [False], [5]))
+
+
+def test_ei_ratios_are_the_terms_of_its_mean_in_task_order() -> None:
+    # Both solved: tasks 0 ((40-10)/40) and 2 ((20-30)/20); a team 10x slower on task 3 gives -9.
+    team = ([True, True, True, True], [10, 5, 30, 50])
+    lone = ([True, False, True, True], [40, 50, 20, 5])
+    assert efficiency_ratios(*team, *lone).tolist() == pytest.approx([0.75, -0.5, -9.0])
+    assert efficiency_improvement(*team, *lone) == pytest.approx((0.75 - 0.5 - 9.0) / 3)
+    assert efficiency_ratios([False], [3], [True], [5]).size == 0
+    with pytest.raises(ValueError, match="differ in length"):
+        efficiency_ratios([True], [3, 4], [True], [5])
