@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import re
 from pathlib import Path
@@ -52,14 +50,14 @@ def test_ei_ratios_are_the_terms_of_its_mean_in_task_order() -> None:
         efficiency_ratios([True], [3, 4], [True], [5])
 
 
-def test_the_reading_ei_example_in_the_docs_prints_what_it_says(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_the_reading_ei_example_in_the_docs_prints_what_it_says(
+    monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
     # docs/methods.md reads the kept rooms cells with efficiency_ratios; its last line says what it prints.
     root = Path(__file__).resolve().parents[1]
     section = (root / "docs" / "methods.md").read_text().split("## Reading EI", 1)[1]
     code = re.search(r"```python\n(.*?)```", section, re.S).group(1)  # type: ignore[union-attr]
     expected = code.strip().splitlines()[-1].removeprefix("# ")
     monkeypatch.chdir(root)
-    out = io.StringIO()
-    with contextlib.redirect_stdout(out):
-        exec(compile(code, "docs/methods.md", "exec"), {"__name__": "reading_ei"})
-    assert out.getvalue().strip() == expected
+    exec(compile(code, "docs/methods.md", "exec"), {"__name__": "reading_ei"})
+    assert capsys.readouterr().out.strip() == expected
