@@ -4,8 +4,11 @@ Example::
 
     python -m sb3_mavsn.evaluate --controller frontier --env MAVSN-v0 --agents 1 2 3 --episodes 50
     python -m sb3_mavsn.evaluate --model pretrained --agents 1 2 3   # the policy shipped in the package
+    python -m sb3_mavsn.evaluate --method ours --objects unknown --agents 4 --tasks 1105 --diagnose
 
-Episodes run on evenly spaced tasks of the id's test set (the same tasks for every N), with
+``--method`` runs a registered method (:mod:`sb3_mavsn.methods`) as ``reproduce`` does: its
+shipped weights for the suite of ``--env`` and its env options, ``--set`` on top. Episodes run
+on evenly spaced tasks of the id's test set (the same tasks for every N), or on ``--tasks``, with
 N agents starting at the task's first N start poses. EI compares each N-agent episode with
 the single-agent episode of the same task (run as well when N = 1 is not requested). ``L_i``
 is the optimal team schedule (:mod:`sb3_mavsn.sim.optimal`), ``D_i`` the primitive step of
@@ -28,7 +31,7 @@ import os
 import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -67,6 +70,19 @@ def task_indices(num_tasks: int, episodes: int) -> list[int]:
     if episodes < 1:
         raise ValueError(f"episodes is {episodes!r}; expected at least 1")
     return sorted({int(i) for i in np.linspace(0, num_tasks - 1, min(episodes, num_tasks)).round()})
+
+
+def chosen_tasks(tasks: Sequence[int], num_tasks: int) -> list[int]:
+    """``tasks`` (indices into a task set of ``num_tasks``) sorted, each once.
+
+    :raises ValueError: for an empty list or an index that is not one of the set's.
+    """
+    if len(tasks) == 0:
+        raise ValueError("tasks is empty; expected at least one task index")
+    for index in tasks:
+        if not is_int(index) or not 0 <= index < num_tasks:
+            raise ValueError(f"task index {index!r} is out of range; expected 0..{num_tasks - 1}")
+    return sorted({int(i) for i in tasks})
 
 
 def check_model_fits(model: object, env_id: str, **options: object) -> None:
@@ -176,9 +192,14 @@ def evaluate(
     diagnoses: list[EpisodeDiagnosis] | None = None,
     video: str | None = None,
     single: bool = True,
+    tasks: Sequence[int] | None = None,
     **options: object,
 ) -> list[EpisodeRecord]:
     """Run every (objects, N) cell on the same tasks; N = 1 too, unless ``single`` is false (EI needs it).
+
+    :param episodes: tasks per cell, spread evenly over the test set (:func:`task_indices`).
+    :param tasks: these test-task indices instead (:func:`chosen_tasks`); each episode is the one
+        an evaluation of the whole set gives for that task (its seed is ``seed`` + the index).
 
     :param workers: processes the tasks of a cell are split over, in small jobs (:func:`task_chunks`)
         with a progress bar over tasks. Every episode's seed depends on its task only, so the
@@ -186,7 +207,8 @@ def evaluate(
     :param diagnoses: when given, every episode is traced and its diagnosis appended, in the
         order of the records (the records stay the same).
     :param video: a folder that gets one video per episode (:mod:`sb3_mavsn.video`; the records stay the same).
-    :raises ValueError: for ``workers < 1`` or a ``video`` folder that cannot be made.
+    :raises ValueError: for ``workers < 1``, a task index out of range or a ``video`` folder that
+        cannot be made.
     """
     if not is_int(workers) or workers < 1:
         raise ValueError(f"workers is {workers!r}; expected a positive integer")
@@ -205,7 +227,7 @@ def evaluate(
         for objects_set in objects:
             for n in counts:
                 env = _cell_env(env_id, n, objects_set, options, video)
-                indices = task_indices(env.num_tasks, episodes)
+                indices = task_indices(env.num_tasks, episodes) if tasks is None else chosen_tasks(tasks, env.num_tasks)
                 if pool is None:
                     factory = controller_factory(env.config)
                     records += run_tasks(env, factory, indices, seed, progress, diagnoses, video)
@@ -417,6 +439,22 @@ def write_results(folder: str, records: Sequence[EpisodeRecord], summary: dict, 
     atomic_write_bytes(os.path.join(folder, "results.json"), json.dumps(body, indent=1, allow_nan=False).encode())
 
 
+def method_spec(slug: str, env_id: str, overrides: dict[str, object]) -> tuple[ControllerSpec, dict[str, object]]:
+    """What drives the agents of the registered method ``slug`` on ``env_id``'s suite (its shipped
+    weights or controller), and its env options with ``overrides`` on top.
+
+    :raises ValueError: for an unknown method, an id that is no suite's, or a method the package
+        cannot run there (no weights shipped, or not built yet).
+    """
+    from sb3_mavsn.methods import method, suite_of  # sb3_mavsn.methods builds on this module
+
+    entry, suite = method(slug), suite_of(env_id)
+    spec = entry.spec(suite, overrides)
+    if spec is None:
+        raise ValueError(f"--method {slug!r} cannot run on {env_id}: {entry.missing(suite)}")
+    return spec, {**entry.options, **overrides}
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.evaluate", description=__doc__.splitlines()[0])
     parser.add_argument(
@@ -428,6 +466,12 @@ def main(argv: list[str] | None = None) -> int:
         help=f"a policy .pt, a trained PPO/A2C .zip or {PRETRAINED!r} (the shipped policy); not --controller",
     )
     parser.add_argument(
+        "--method",
+        default=None,
+        metavar="SLUG",
+        help="a registered method (sb3_mavsn.methods) with its shipped weights and env options for --env's suite",
+    )
+    parser.add_argument(
         "--trust-model",
         action="store_true",
         help="with a --model .zip: load it with SB3's loader, which unpickles it and can run code from it",
@@ -435,11 +479,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument(
         "--compare", nargs="+", metavar="RESULTS", help="print one table of earlier results (folders or results.json)"
     )
-    parser.add_argument("--deterministic", action="store_true", help="with --model: argmax actions, not sampled")
+    parser.add_argument(
+        "--deterministic", action="store_true", help="with --model or a learned --method: argmax actions, not sampled"
+    )
     parser.add_argument("--env", default="MAVSN-v0", help="registered id (default MAVSN-v0)")
     parser.add_argument("--agents", type=int, nargs="+", default=[1, 2, 3], help="numbers of agents N")
     parser.add_argument("--objects", nargs="+", default=["known"], choices=["known", "unknown"])
     parser.add_argument("--episodes", type=int, default=50, help="tasks per (objects, N) cell")
+    parser.add_argument(
+        "--tasks",
+        type=int,
+        nargs="+",
+        default=None,
+        metavar="INDEX",
+        help="run these test-task indices instead of --episodes evenly spaced ones (same episodes as in a full run)",
+    )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1, help="processes the tasks are split over (same results as 1)")
     parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
@@ -460,14 +514,19 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.agents:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")
-    if args.model is not None and args.controller is not None:
-        raise ValueError(f"--model {args.model!r} and --controller {args.controller!r} exclude each other; give one")
+    given = [f"--{flag} {value!r}" for flag in ("model", "controller", "method") if (value := getattr(args, flag))]
+    if len(given) > 1:
+        raise ValueError(f"{' and '.join(given)} exclude each other; give one")
     if args.trust_model and args.model is None:
         raise ValueError("--trust-model applies to --model; no --model was given")
     options = parse_options(args.set)
     if not 1 <= args.workers <= 64:
         raise ValueError(f"--workers {args.workers} is out of range; expected 1..64")
-    if args.model is not None:
+    if args.method is not None:
+        spec, options = method_spec(args.method, args.env, options)
+        spec = replace(spec, deterministic=args.deterministic and spec.model is not None)
+        method = args.method
+    elif args.model is not None:
         spec = ControllerSpec(
             model=args.model,
             deterministic=args.deterministic,
@@ -491,13 +550,14 @@ def main(argv: list[str] | None = None) -> int:
         workers=args.workers,
         diagnoses=diagnoses,
         video=args.video,
+        tasks=args.tasks,
         **options,
     )
     summary = summarise(records, sorted(set(args.agents)))
     print(markdown_table(summary, method))
     folder = args.out or os.path.join("runs", "eval", f"{method}-{args.env}")
-    meta = {"env": args.env, "method": method, "model": args.model, "seed": args.seed, "options": options}
-    if args.model is not None:
+    meta = {"env": args.env, "method": method, "model": spec.model, "seed": args.seed, "options": options}
+    if spec.model is not None:
         meta["deterministic"] = args.deterministic
     write_results(folder, records, summary, meta)
     print(f"\nwrote {os.path.join(folder, 'results.csv')} and results.json")

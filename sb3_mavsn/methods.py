@@ -169,6 +169,17 @@ def check_suite(suite: str) -> str:
     return suite
 
 
+def suite_of(env_id: str) -> str:
+    """The suite whose id is ``env_id`` (methods train and ship weights per suite).
+
+    :raises ValueError: for an id that is no suite's.
+    """
+    for suite, suite_id in SUITES.items():
+        if suite_id == env_id:
+            return suite
+    raise ValueError(f"--env {env_id!r}: methods run on a suite; expected one of {sorted(SUITES.values())}")
+
+
 _RGB = {"observation": "rgb", "sharing": "none", "action_mode": "primitive"}
 _MAP_POLICY = {"policy": "SpatialMAVSNPolicy"}  # one logit per sub-goal cell
 _DENSE_POLICY = {"policy": "MAVSNPolicy"}  # primitive actions: the dense head

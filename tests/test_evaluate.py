@@ -19,6 +19,7 @@ from sb3_mavsn.evaluate import (
     ControllerSpec,
     EpisodeRecord,
     PolicyController,
+    chosen_tasks,
     main,
     summarise,
     task_indices,
@@ -34,6 +35,49 @@ def test_task_indices_spread_over_the_set() -> None:
     assert task_indices(3, 10) == [0, 1, 2]
     with pytest.raises(ValueError, match="episodes"):
         task_indices(10, 0)
+
+
+def test_chosen_tasks_are_sorted_once_each_and_in_the_set() -> None:
+    assert chosen_tasks([7, 2, 7], 10) == [2, 7]
+    for bad, named in (([10], "task index 10"), ([-1], "task index -1"), ([], "empty"), ([1.5], "1.5")):
+        with pytest.raises(ValueError, match=named):
+            chosen_tasks(bad, 10)
+
+
+def test_chosen_tasks_give_the_episodes_of_a_whole_run() -> None:
+    spec = ControllerSpec(controller="frontier")
+    whole = evaluate.evaluate("MAVSN-v0", spec, [2], episodes=3, seed=4, progress=False, codec="raw")
+    middle = sorted({r.task_index for r in whole})[1]
+    chosen = evaluate.evaluate("MAVSN-v0", spec, [2], seed=4, progress=False, tasks=[middle], codec="raw")
+    assert chosen == [r for r in whole if r.task_index == middle] and len(chosen) == 2  # N = 1 and 2
+
+
+def test_evaluate_a_registered_method_on_chosen_tasks(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["--method", "frontier", "--agents", "1", "--tasks", "3", "--out", str(tmp_path), *FAST]
+    assert run_cli(main, argv) == 0
+    assert "| Known objects | frontier |" in capsys.readouterr().out
+    data = json.loads((tmp_path / "results.json").read_text())
+    assert [r["task_index"] for r in data["episodes"]] == [3]
+    assert data["meta"]["options"]["segmentation"] == "learned"  # the method's options, --set on top
+    assert data["meta"]["options"]["codec"] == "raw"
+
+
+@pytest.mark.parametrize(
+    ("argv", "named"),
+    [
+        (["--method", "telepathy"], "'telepathy'"),
+        (["--method", "ours", "--model", "pretrained"], "--method 'ours' exclude"),
+        (["--method", "ours", "--env", "MAVSN-OneRoom-v0"], "'MAVSN-OneRoom-v0'"),
+        (["--method", "rgb-rl"], "not buildable yet"),
+        (["--tasks", "99999"], "task index 99999"),
+    ],
+)
+def test_bad_method_or_task_is_a_one_line_error(
+    argv: list[str], named: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert run_cli(main, ["--agents", "1", *argv]) == 2
+    err = capsys.readouterr().err.strip()
+    assert named in err and "\n" not in err
 
 
 def test_summary_uses_single_agent_runs_for_ei() -> None:

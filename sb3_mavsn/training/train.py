@@ -491,14 +491,13 @@ def read_command(argv: Sequence[str]) -> Command:
     if args.method is None:
         args.out = args.out or DEFAULT_OUT
         return Command(argv, args, with_overrides(args, None), options)
-    from sb3_mavsn.methods import RECIPE_ARGUMENTS, SUITES, method
+    from sb3_mavsn.methods import RECIPE_ARGUMENTS, method, suite_of
 
     chosen = method(args.method)
     reason = chosen.why_untrainable()
     if reason is not None:
         raise ValueError(reason)
-    if args.env not in SUITES.values():
-        raise ValueError(f"--env {args.env!r}: a method trains on a suite; expected one of {sorted(SUITES.values())}")
+    suite = suite_of(args.env)
     if args.algo != "ppo":
         raise ValueError(f"--algo {args.algo!r}: a method's recipe trains with ppo (its hyperparameters are PPO's)")
     for key, value in options.items():
@@ -508,7 +507,6 @@ def read_command(argv: Sequence[str]) -> Command:
                 "train the method that has it, or train without --method"
             )
     args = parser.parse_args([*RECIPE_ARGUMENTS, *argv])  # the command's own flags come later and win
-    suite = next(name for name, env_id in SUITES.items() if env_id == args.env)
     args.out = args.out or os.path.join("runs", f"{chosen.slug}-{suite}")
     if args.resume or args.finetune_from:
         args.imitate_decisions = 0
