@@ -13,7 +13,9 @@ Pure functions of an :class:`~sb3_mavsn.envs.trace.EpisodeTrace` (``MAVSNParalle
   distance away, and ``too few pixels`` otherwise (a near instance with fewer than
   ``min_pixels`` pixels in view);
 - each **target still unfound** at the end, the first of :data:`TARGET_CAUSES` that holds
-  (:func:`target_cause`).
+  (:func:`target_cause`);
+- per episode, the **map corruption** (own-map cells marking a target where none lies) and the
+  **ground walked twice** (grid cells two or more agents stood on, of those any agent stood on).
 """
 
 from __future__ import annotations
@@ -57,6 +59,10 @@ class EpisodeDiagnosis:
     """Primitive steps in which at least one agent's Found found nothing."""
     map_corrupted: int
     """Cells of the agents' own maps (summed) marked with a target's class where no instance of it lies."""
+    cells_walked: int
+    """Grid cells at least one agent stood on."""
+    cells_walked_by_several: int
+    """Of those, the cells two or more agents stood on (ground the team covered twice)."""
 
 
 def is_false_found(step: AgentStep) -> bool:
@@ -112,6 +118,8 @@ def diagnose(trace: EpisodeTrace) -> EpisodeDiagnosis:
         false_founds={kind: kinds.count(kind) for kind in FALSE_FOUND_KINDS},
         false_found_steps=len({s.step for s in wrong}),
         map_corrupted=trace.map_corrupted,
+        cells_walked=trace.cells_walked,
+        cells_walked_by_several=trace.cells_walked_by_several,
     )
 
 
@@ -139,6 +147,10 @@ class CellSummary:
     """Mean map corruption of the failed episodes (``None``: none failed)."""
     map_corrupted_succeeded: float | None
     """Mean map corruption of the successful episodes (``None``: none succeeded)."""
+    cells_walked: int
+    """Grid cells walked by at least one agent, summed over the episodes."""
+    cells_walked_by_several: int
+    """Of those, the cells walked by two or more agents of the same episode."""
 
 
 def _mean(values: Sequence[int]) -> float | None:
@@ -168,6 +180,8 @@ def _summarise_cell(cell: Sequence[EpisodeDiagnosis]) -> CellSummary:
         steps=sum(d.steps for d in cell),
         map_corrupted_failed=_mean([d.map_corrupted for d in failed]),
         map_corrupted_succeeded=_mean([d.map_corrupted for d in cell if d.success]),
+        cells_walked=sum(d.cells_walked for d in cell),
+        cells_walked_by_several=sum(d.cells_walked_by_several for d in cell),
     )
 
 
@@ -179,7 +193,8 @@ def _share(count: int, total: int) -> str:
 def cause_table(summary: dict[str, dict[int, CellSummary]]) -> str:
     """A Markdown table of :func:`summarise_diagnoses`, one column per (objects, N) cell: shares of
     the failed episodes for the episode causes (and the unfound targets), of the wrong Founds
-    for their kinds, and of all primitive steps for the steps with a wrong Found."""
+    for their kinds, of all primitive steps for the steps with a wrong Found, and of the cells
+    walked for those walked by several agents."""
     cells = [(f"{objects} N={n}", cell) for objects, by_n in summary.items() for n, cell in by_n.items()]
     rows: dict[str, list[str]] = {}
 
@@ -201,6 +216,7 @@ def cause_table(summary: dict[str, dict[int, CellSummary]]) -> str:
     row("steps with a wrong Found", lambda c: _share(c.false_found_steps, c.steps))
     row("map corrupted cells, mean per failed episode", lambda c: _number(c.map_corrupted_failed))
     row("map corrupted cells, mean per successful episode", lambda c: _number(c.map_corrupted_succeeded))
+    row("cells walked by two or more agents", lambda c: _share(c.cells_walked_by_several, c.cells_walked))
     lines = ["| Cause | " + " | ".join(name for name, _ in cells) + " |", "|---|" + "---:|" * len(cells)]
     lines += [f"| {name} | " + " | ".join(values) + " |" for name, values in rows.items()]
     return "\n".join(lines)

@@ -6,7 +6,8 @@ targets a Found would find now (``Simulator.visible_targets``), those with an in
 least ``min_pixels`` ground-truth pixels in view, those with an instance of which the agent
 labelled at least ``min_pixels`` pixels as the target, and, for a Found, what it claimed
 (:class:`FoundClaim`). :meth:`EpisodeTrace.record` adds the step's Found results and
-:meth:`EpisodeTrace.finish` the outcome and the map corruption. The trace only reads the
+:meth:`EpisodeTrace.finish` the outcome, the map corruption and how much of the ground the
+agents walked twice (:func:`walked_cells`). The trace only reads the
 environment's state, so observations, rewards and infos are the same with it on or off; the
 classification of a trace lives above the environments (:mod:`sb3_mavsn.diagnosis`).
 """
@@ -23,6 +24,7 @@ from sb3_mavsn.envs.knowledge import AgentKnowledge
 from sb3_mavsn.mapping.groundtruth import ground_truth_map
 from sb3_mavsn.sim.simulator import Action, Simulator, StepResult, footprint_distance
 from sb3_mavsn.world.labels import CATEGORY_IDS, category_label
+from sb3_mavsn.world.pose import Pose
 
 
 @dataclass(frozen=True)
@@ -74,6 +76,10 @@ class EpisodeTrace:
     found_by: dict[str, int] = field(default_factory=dict)
     map_corrupted: int = 0
     """Cells of the agents' own maps (summed) marked with a target's class where no instance of it lies."""
+    cells_walked: int = 0
+    """Grid cells at least one agent stood on (:func:`walked_cells`)."""
+    cells_walked_by_several: int = 0
+    """Of those, the cells that two or more agents stood on."""
     finished: bool = False
     """Whether :meth:`finish` recorded the outcome (the episode has ended)."""
     _instances: dict[str, tuple[int, ...]] = field(default_factory=dict, repr=False)
@@ -170,3 +176,14 @@ class EpisodeTrace:
             for k in know
             for t in self.targets
         )
+        self.cells_walked, self.cells_walked_by_several = walked_cells([k.path for k in know])
+
+
+def walked_cells(paths: Sequence[Sequence[Pose]]) -> tuple[int, int]:
+    """``(walked, by_several)``: the grid cells at least one of ``paths`` (one per agent) stands on,
+    and how many of them two or more agents stand on (a team that splits the ground has few)."""
+    visits: dict[tuple[int, int], int] = {}
+    for path in paths:
+        for cell in {(pose.gx, pose.gz) for pose in path}:
+            visits[cell] = visits.get(cell, 0) + 1
+    return len(visits), sum(count > 1 for count in visits.values())

@@ -9,10 +9,12 @@ import numpy as np
 
 import sb3_mavsn
 from sb3_mavsn.envs.parallel import MAVSNParallelEnv
+from sb3_mavsn.envs.trace import walked_cells
 from sb3_mavsn.perception.segmenters import Segmenter
 from sb3_mavsn.sim.render import View
 from sb3_mavsn.sim.simulator import Action
 from sb3_mavsn.world.labels import category_label
+from sb3_mavsn.world.pose import Pose
 
 
 def make(action_mode: str, traced: bool) -> MAVSNParallelEnv:
@@ -52,6 +54,18 @@ def test_the_trace_records_every_active_agent_step_and_oracle_labels_agree_with_
         assert set(step.found) <= set(step.findable)
         assert bool(step.claims) <= (step.action == Action.FOUND)
     assert trace.map_corrupted == 0  # oracle maps mark a class only on its footprints
+    walked = [{(p.gx, p.gz) for p in know.path} for know in env._know]
+    assert trace.cells_walked == len(set.union(*walked)) > 0
+    assert trace.cells_walked_by_several == sum(
+        sum(cell in cells for cells in walked) > 1 for cell in set.union(*walked)
+    )
+
+
+def test_walked_cells_count_the_ground_several_agents_stood_on() -> None:
+    alone = [Pose(0, 0, 0), Pose(0, 0, 90), Pose(0, 1, 90)]  # a turn on the spot is one cell
+    assert walked_cells([alone]) == (2, 0)
+    assert walked_cells([alone, [Pose(0, 1, 0), Pose(1, 1, 0)], [Pose(0, 1, 180)]]) == (3, 1)
+    assert walked_cells([]) == (0, 0)
 
 
 class _EverythingIs(Segmenter):
