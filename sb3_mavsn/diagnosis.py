@@ -15,7 +15,8 @@ Pure functions of an :class:`~sb3_mavsn.envs.trace.EpisodeTrace` (``MAVSNParalle
 - each **target still unfound** at the end, the first of :data:`TARGET_CAUSES` that holds
   (:func:`target_cause`);
 - per episode, the **map corruption** (own-map cells marking a target where none lies) and the
-  **ground walked twice** (grid cells two or more agents stood on, of those any agent stood on).
+  **ground walked twice** (grid cells two or more agents stood on, of those any agent stood on)
+  and the **moves back** (moves into a cell the same agent had stood on before, of all moves).
 """
 
 from __future__ import annotations
@@ -63,6 +64,10 @@ class EpisodeDiagnosis:
     """Grid cells at least one agent stood on."""
     cells_walked_by_several: int
     """Of those, the cells two or more agents stood on (ground the team covered twice)."""
+    moves: int
+    """Moves of all agents from one grid cell to another."""
+    moves_back: int
+    """Of those, the moves into a cell the same agent had stood on before."""
 
 
 def is_false_found(step: AgentStep) -> bool:
@@ -120,6 +125,8 @@ def diagnose(trace: EpisodeTrace) -> EpisodeDiagnosis:
         map_corrupted=trace.map_corrupted,
         cells_walked=trace.cells_walked,
         cells_walked_by_several=trace.cells_walked_by_several,
+        moves=trace.moves,
+        moves_back=trace.moves_back,
     )
 
 
@@ -151,6 +158,10 @@ class CellSummary:
     """Grid cells walked by at least one agent, summed over the episodes."""
     cells_walked_by_several: int
     """Of those, the cells walked by two or more agents of the same episode."""
+    moves: int
+    """Moves from one grid cell to another, all agents and episodes."""
+    moves_back: int
+    """Of those, the moves into a cell the same agent had stood on before."""
 
 
 def _mean(values: Sequence[int]) -> float | None:
@@ -182,6 +193,8 @@ def _summarise_cell(cell: Sequence[EpisodeDiagnosis]) -> CellSummary:
         map_corrupted_succeeded=_mean([d.map_corrupted for d in cell if d.success]),
         cells_walked=sum(d.cells_walked for d in cell),
         cells_walked_by_several=sum(d.cells_walked_by_several for d in cell),
+        moves=sum(d.moves for d in cell),
+        moves_back=sum(d.moves_back for d in cell),
     )
 
 
@@ -194,7 +207,8 @@ def cause_table(summary: dict[str, dict[int, CellSummary]]) -> str:
     """A Markdown table of :func:`summarise_diagnoses`, one column per (objects, N) cell: shares of
     the failed episodes for the episode causes (and the unfound targets), of the wrong Founds
     for their kinds, of all primitive steps for the steps with a wrong Found, and of the cells
-    walked for those walked by several agents."""
+    walked for those walked by several agents, and of the moves for those back onto an agent's
+    own track."""
     cells = [(f"{objects} N={n}", cell) for objects, by_n in summary.items() for n, cell in by_n.items()]
     rows: dict[str, list[str]] = {}
 
@@ -217,6 +231,7 @@ def cause_table(summary: dict[str, dict[int, CellSummary]]) -> str:
     row("map corrupted cells, mean per failed episode", lambda c: _number(c.map_corrupted_failed))
     row("map corrupted cells, mean per successful episode", lambda c: _number(c.map_corrupted_succeeded))
     row("cells walked by two or more agents", lambda c: _share(c.cells_walked_by_several, c.cells_walked))
+    row("moves back onto the agent's own track", lambda c: _share(c.moves_back, c.moves))
     lines = ["| Cause | " + " | ".join(name for name, _ in cells) + " |", "|---|" + "---:|" * len(cells)]
     lines += [f"| {name} | " + " | ".join(values) + " |" for name, values in rows.items()]
     return "\n".join(lines)

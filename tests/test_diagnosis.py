@@ -110,8 +110,12 @@ def test_the_episode_counts_wrong_founds_by_kind_and_the_steps_they_take() -> No
 
 def test_the_summary_counts_causes_of_failed_episodes_and_the_table_shows_them() -> None:
     failed = diagnose(trace(step(0, FOUND), step(1, in_view=("Mug",)), found=("Fridge",)))
-    won = EpisodeDiagnosis("known", 2, 8, 21, True, False, 10, {}, dict.fromkeys(FALSE_FOUND_KINDS, 0), 0, 3, 12, 3)
-    stuck = EpisodeDiagnosis("known", 2, 9, 22, False, True, 500, {}, dict.fromkeys(FALSE_FOUND_KINDS, 0), 0, 0, 8, 0)
+    won = EpisodeDiagnosis(
+        "known", 2, 8, 21, True, False, 10, {}, dict.fromkeys(FALSE_FOUND_KINDS, 0), 0, 3, 12, 3, 20, 5
+    )
+    stuck = EpisodeDiagnosis(
+        "known", 2, 9, 22, False, True, 500, {}, dict.fromkeys(FALSE_FOUND_KINDS, 0), 0, 0, 8, 0, 10, 1
+    )
     cell = summarise_diagnoses([failed, won, stuck])["known"][2]
     assert (cell.episodes, cell.failed, cell.timeout, cell.all_found_not_done) == (3, 2, 2, 1)
     assert cell.failed_by_cause["in view, never labelled"] == 1 and cell.unfound_targets["never in view"] == 0
@@ -121,6 +125,7 @@ def test_the_summary_counts_causes_of_failed_episodes_and_the_table_shows_them()
     assert "| failed: a target in view, never labelled | 1 (50.0%); 1 targets |" in table
     assert "| wrong Found: wrong category | 1 (100.0%) |" in table
     assert "| cells walked by two or more agents | 3 (15.0%) |" in table  # the hand-made trace walked none
+    assert "| moves back onto the agent's own track | 6 (20.0%) |" in table
 
 
 def test_evaluate_diagnose_writes_diagnosis_json_and_leaves_the_results_alone(

@@ -6,8 +6,9 @@ targets a Found would find now (``Simulator.visible_targets``), those with an in
 least ``min_pixels`` ground-truth pixels in view, those with an instance of which the agent
 labelled at least ``min_pixels`` pixels as the target, and, for a Found, what it claimed
 (:class:`FoundClaim`). :meth:`EpisodeTrace.record` adds the step's Found results and
-:meth:`EpisodeTrace.finish` the outcome, the map corruption and how much of the ground the
-agents walked twice (:func:`walked_cells`). The trace only reads the
+:meth:`EpisodeTrace.finish` the outcome, the map corruption, how much of the ground the
+agents walked twice (:func:`walked_cells`) and how often an agent walked back onto its own track
+(:func:`moves_back`). The trace only reads the
 environment's state, so observations, rewards and infos are the same with it on or off; the
 classification of a trace lives above the environments (:mod:`sb3_mavsn.diagnosis`).
 """
@@ -80,6 +81,10 @@ class EpisodeTrace:
     """Grid cells at least one agent stood on (:func:`walked_cells`)."""
     cells_walked_by_several: int = 0
     """Of those, the cells that two or more agents stood on."""
+    moves: int = 0
+    """Moves of all agents from one grid cell to another (:func:`moves_back`)."""
+    moves_back: int = 0
+    """Of those, the moves into a cell the same agent had stood on before."""
     finished: bool = False
     """Whether :meth:`finish` recorded the outcome (the episode has ended)."""
     _instances: dict[str, tuple[int, ...]] = field(default_factory=dict, repr=False)
@@ -177,6 +182,7 @@ class EpisodeTrace:
             for t in self.targets
         )
         self.cells_walked, self.cells_walked_by_several = walked_cells([k.path for k in know])
+        self.moves, self.moves_back = moves_back([k.path for k in know])
 
 
 def walked_cells(paths: Sequence[Sequence[Pose]]) -> tuple[int, int]:
@@ -187,3 +193,21 @@ def walked_cells(paths: Sequence[Sequence[Pose]]) -> tuple[int, int]:
         for cell in {(pose.gx, pose.gz) for pose in path}:
             visits[cell] = visits.get(cell, 0) + 1
     return len(visits), sum(count > 1 for count in visits.values())
+
+
+def moves_back(paths: Sequence[Sequence[Pose]]) -> tuple[int, int]:
+    """``(moves, back)``: the moves from one grid cell to another along ``paths`` (one per agent),
+    and how many of them enter a cell the same agent had stood on before (an agent that keeps
+    no record of where it has been walks back often)."""
+    moves = back = 0
+    for path in paths:
+        seen: set[tuple[int, int]] = set()
+        last = None
+        for pose in path:
+            cell = (pose.gx, pose.gz)
+            if last is not None and cell != last:
+                moves += 1
+                back += cell in seen
+            seen.add(cell)
+            last = cell
+    return moves, back

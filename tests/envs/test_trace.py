@@ -9,7 +9,7 @@ import numpy as np
 
 import sb3_mavsn
 from sb3_mavsn.envs.parallel import MAVSNParallelEnv
-from sb3_mavsn.envs.trace import walked_cells
+from sb3_mavsn.envs.trace import moves_back, walked_cells
 from sb3_mavsn.perception.segmenters import Segmenter
 from sb3_mavsn.sim.render import View
 from sb3_mavsn.sim.simulator import Action
@@ -56,6 +56,7 @@ def test_the_trace_records_every_active_agent_step_and_oracle_labels_agree_with_
     assert trace.map_corrupted == 0  # oracle maps mark a class only on its footprints
     walked = [{(p.gx, p.gz) for p in know.path} for know in env._know]
     assert trace.cells_walked == len(set.union(*walked)) > 0
+    assert trace.moves_back <= trace.moves and trace.moves >= trace.cells_walked - len(walked)
     assert trace.cells_walked_by_several == sum(
         sum(cell in cells for cells in walked) > 1 for cell in set.union(*walked)
     )
@@ -66,6 +67,14 @@ def test_walked_cells_count_the_ground_several_agents_stood_on() -> None:
     assert walked_cells([alone]) == (2, 0)
     assert walked_cells([alone, [Pose(0, 1, 0), Pose(1, 1, 0)], [Pose(0, 1, 180)]]) == (3, 1)
     assert walked_cells([]) == (0, 0)
+
+
+def test_moves_back_count_moves_onto_the_agents_own_track() -> None:
+    there_and_back = [Pose(0, 0, 0), Pose(0, 1, 0), Pose(0, 1, 180), Pose(0, 0, 180), Pose(1, 0, 90)]
+    assert moves_back([there_and_back]) == (3, 1)  # the turn is no move; (0, 0) is entered again
+    other = [Pose(0, 1, 0), Pose(0, 2, 0)]  # another agent's track does not count as its own
+    assert moves_back([there_and_back, other]) == (4, 1)
+    assert moves_back([[Pose(3, 3, 0)]]) == (0, 0)
 
 
 class _EverythingIs(Segmenter):
