@@ -200,7 +200,6 @@ def evaluate(
     :param episodes: tasks per cell, spread evenly over the test set (:func:`task_indices`).
     :param tasks: these test-task indices instead (:func:`chosen_tasks`); each episode is the one
         an evaluation of the whole set gives for that task (its seed is ``seed`` + the index).
-
     :param workers: processes the tasks of a cell are split over, in small jobs (:func:`task_chunks`)
         with a progress bar over tasks. Every episode's seed depends on its task only, so the
         records equal those of ``workers=1``; the factory must then pickle (a :class:`ControllerSpec`).

@@ -7,10 +7,10 @@ least ``min_pixels`` ground-truth pixels in view, those with an instance of whic
 labelled at least ``min_pixels`` pixels as the target, and, for a Found, what it claimed
 (:class:`FoundClaim`). :meth:`EpisodeTrace.record` adds the step's Found results and
 :meth:`EpisodeTrace.finish` the outcome, the map corruption, how much of the ground the
-agents walked twice (:func:`walked_cells`) and how often an agent walked back onto its own track
-(:func:`moves_back`). The trace only reads the
-environment's state, so observations, rewards and infos are the same with it on or off; the
-classification of a trace lives above the environments (:mod:`sb3_mavsn.diagnosis`).
+agents walked twice (:func:`walked_cells`) and how often an agent walked back onto its own
+track (:func:`moves_back`). The trace only reads the environment's state, so observations,
+rewards and infos are the same with it on or off; the classification of a trace lives above
+the environments (:mod:`sb3_mavsn.diagnosis`).
 """
 
 from __future__ import annotations
