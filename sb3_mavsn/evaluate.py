@@ -495,7 +495,7 @@ def main(argv: list[str] | None = None) -> int:
     )
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--workers", type=int, default=1, help="processes the tasks are split over (same results as 1)")
-    parser.add_argument("--out", default=None, help="results folder (default runs/eval/<controller>-<env>)")
+    parser.add_argument("--out", default=None, help="results folder (default runs/eval/<method>-<env>)")
     parser.add_argument("--set", nargs="*", default=[], metavar="KEY=VALUE", help="env options, e.g. sharing=central")
     parser.add_argument(
         "--diagnose", action="store_true", help="also classify why episodes fail: a table and diagnosis.json"
@@ -513,7 +513,8 @@ def main(argv: list[str] | None = None) -> int:
     for n in args.agents:
         if not 1 <= n <= 5:
             raise ValueError(f"--agents {n} is out of range; expected 1..5")
-    given = [f"--{flag} {value!r}" for flag in ("model", "controller", "method") if (value := getattr(args, flag))]
+    flags = ("model", "controller", "method")
+    given = [f"--{flag} {getattr(args, flag)!r}" for flag in flags if getattr(args, flag) is not None]
     if len(given) > 1:
         raise ValueError(f"{' and '.join(given)} exclude each other; give one")
     if args.trust_model and args.model is None:

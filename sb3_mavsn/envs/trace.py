@@ -181,8 +181,9 @@ class EpisodeTrace:
             for k in know
             for t in self.targets
         )
-        self.cells_walked, self.cells_walked_by_several = walked_cells([k.path for k in know])
-        self.moves, self.moves_back = moves_back([k.path for k in know])
+        paths = [k.path for k in know]
+        self.cells_walked, self.cells_walked_by_several = walked_cells(paths)
+        self.moves, self.moves_back = moves_back(paths)
 
 
 def walked_cells(paths: Sequence[Sequence[Pose]]) -> tuple[int, int]:
