@@ -24,6 +24,7 @@ from dataclasses import dataclass, fields
 
 from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.envs.spaces import PoseCodec, SubgoalGrid
+from sb3_mavsn.planning.bfs import OBSTACLE_MODELS
 from sb3_mavsn.scenes.families import family_spec
 from sb3_mavsn.scenes.tasks import OBJECT_SETS, TASK_SET_SIZES
 
@@ -77,6 +78,12 @@ class EnvConfig:
     :param success_reward: extra reward to every agent when the task succeeds (default 0).
     :param step_penalty: reward subtracted per primitive step taken (default 0).
     :param horizon: camera horizon the low-level planner keeps (degrees).
+    :param planner_obstacles: how the low level's BFS reads the occupied map
+        (:data:`~sb3_mavsn.planning.bfs.OBSTACLE_MODELS`): ``"cells"`` (default, the setting of
+        every result in the README) keeps the agent's radius from every point of an occupied
+        5 cm cell, which closes some passages the agent fits through; ``"centres"`` keeps it from
+        the cells' centres and remembers, for the rest of the episode, each grid point where a
+        MoveAhead hit the scene (docs/methods.md, "The planner's obstacles").
     :param task_range: ``(start, stop)``: use only these tasks of the set (e.g. to hold some
         training tasks out for evaluation); ``None`` uses all.
     """
@@ -102,6 +109,7 @@ class EnvConfig:
     success_reward: float = 0.0
     step_penalty: float = 0.0
     horizon: int = 30
+    planner_obstacles: str = "cells"
     task_range: tuple[int, int] | None = None
 
     def __post_init__(self) -> None:
@@ -118,6 +126,7 @@ class EnvConfig:
             ("segmentation", SEGMENTATIONS),
             ("codec", CODECS),
             ("map_evidence", MAP_EVIDENCE),
+            ("planner_obstacles", OBSTACLE_MODELS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} is {getattr(self, name)!r}; expected one of {allowed}")

@@ -36,6 +36,9 @@ class AgentKnowledge:
     found: set[str] = field(default_factory=set)
     blocked: set[tuple[int, int]] = field(default_factory=set)
     """Grid points where a MoveAhead of the current sub-goal failed."""
+    walls: set[tuple[int, int]] = field(default_factory=set)
+    """Grid points where a MoveAhead failed with no agent there before or after: the scene blocks
+    them for the whole episode (``planner_obstacles="centres"`` keeps them blocked)."""
     subgoal: tuple[int, int] | None = None
     last_point: tuple[int, int] = (0, 0)
     """Grid point of the previous sub-goal (the start point before the first): R_u's sg_{u-1}."""

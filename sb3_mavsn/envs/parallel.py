@@ -255,6 +255,7 @@ class MAVSNParallelEnv(ParallelEnv):
             first=first,
             memory=know.memory,
             position=sim.position(a),
+            obstacles=self.config.planner_obstacles,
         )
 
     def _found_claims(self, a: int) -> dict[str, np.ndarray]:
@@ -288,7 +289,10 @@ class MAVSNParallelEnv(ParallelEnv):
             extra[a] -= self.config.step_penalty
             if act == Action.MOVE_AHEAD and not result.success[a]:
                 dx, dz = YAW_STEP[before[a].yaw]
-                know.blocked.add((before[a].gx + dx, before[a].gz + dz))
+                ahead = (before[a].gx + dx, before[a].gz + dz)
+                know.blocked.add(ahead)
+                if all((p.gx, p.gz) != ahead for p in (*before, *sim.poses)):  # no agent there: the scene
+                    know.walls.add(ahead)
             if a in claims:
                 remember_failed_found(know.memory, claims[a], result.found[a], know.depth, before[a], sim.position(a))
             if result.found[a]:
@@ -352,7 +356,7 @@ class MAVSNParallelEnv(ParallelEnv):
             points = []
             for a, know in enumerate(self._know):
                 know.subgoal = cfg.subgoals.point(chosen[a], sim.scene.bounds)
-                know.blocked = set()
+                know.blocked = set(know.walls) if cfg.planner_obstacles == "centres" else set()
                 points.append(know.subgoal)
             extra = [0.0] * sim.num_agents
 

@@ -27,19 +27,32 @@ _STEPS = np.array([(1, 0), (-1, 0), (0, 1), (0, -1)], dtype=np.int64)
 _YAW_OF_STEP = {step: yaw for yaw, step in YAW_STEP.items()}
 
 
-@lru_cache(maxsize=8)
-def _inflation_offsets(radius: float) -> tuple[tuple[int, int], ...]:
-    """Cell offsets (from the cell just below-left of a grid point) within ``radius`` of the point.
+OBSTACLE_MODELS = ("cells", "centres")
+"""How the planner reads an occupied 5 cm map cell (``EnvConfig.planner_obstacles``): ``"cells"``
+keeps the agent's radius from every point of the cell, ``"centres"`` from the cell's centre. An
+obstacle's surface lies somewhere inside its cell, so ``"cells"`` blocks every grid point the
+simulator blocks and some free ones too, enough to cut narrow passages and leave targets out of
+reach; ``"centres"`` blocks almost no free point but lets the planner try a few the simulator
+refuses (docs/methods.md, "The planner's obstacles")."""
 
-    A grid point sits on the corner shared by four cells, half a cell from each of their
-    centres, so a cell ``d`` cells away along an axis is ``max(0, |d| - 0.5)`` cells from it.
+
+@lru_cache(maxsize=8)
+def _inflation_offsets(radius: float, model: str = "cells") -> tuple[tuple[int, int], ...]:
+    """Offsets, from the cell a grid point lies in, of the cells that block the point when occupied.
+
+    Grid point ``g`` lies at the centre of cell ``5 g + 2`` (points sit 0.125 m into each 0.25 m
+    step, cells are 0.05 m), so a cell ``d`` cells away along an axis has its nearest point
+    ``max(0, |d| - 0.5)`` cells from the point and its centre ``|d|`` cells: under ``"cells"`` a
+    cell blocks when its nearest point lies closer than ``radius``, under ``"centres"`` when its
+    centre does.
     """
     reach = int(np.ceil(radius / CELL_SIZE)) + 1
+    slack = 0.5 if model == "cells" else 0.0
     out = []
     for di in range(-reach, reach + 1):
         for dj in range(-reach, reach + 1):
-            gap_x = max(0.0, abs(di) - 0.5) * CELL_SIZE
-            gap_z = max(0.0, abs(dj) - 0.5) * CELL_SIZE
+            gap_x = max(0.0, abs(di) - slack) * CELL_SIZE
+            gap_z = max(0.0, abs(dj) - slack) * CELL_SIZE
             if gap_x * gap_x + gap_z * gap_z < radius * radius:
                 out.append((di, dj))
     return tuple(out)
@@ -62,16 +75,21 @@ def _blocked_kernel(occupied: np.ndarray, nx: int, nz: int, offsets: np.ndarray,
     return blocked
 
 
-def blocked_points(occupied: np.ndarray, grid: tuple[int, int], radius: float = AGENT_RADIUS) -> np.ndarray:
-    """Grid points ``(nx, nz)`` that an occupied map cell ``(L, W)`` lies closer than ``radius`` to.
+def blocked_points(
+    occupied: np.ndarray, grid: tuple[int, int], radius: float = AGENT_RADIUS, model: str = "cells"
+) -> np.ndarray:
+    """Grid points ``(nx, nz)`` that an occupied map cell ``(L, W)`` lies closer than ``radius`` to
+    (its nearest point, or its centre, as ``model`` of :data:`OBSTACLE_MODELS` says).
 
-    :raises ValueError: if ``occupied`` is not a 2-D map covering the grid.
+    :raises ValueError: if ``occupied`` is not a 2-D map covering the grid, or for an unknown model.
     """
+    if model not in OBSTACLE_MODELS:
+        raise ValueError(f"model is {model!r}; expected one of {OBSTACLE_MODELS}")
     nx, nz = grid
     if occupied.ndim != 2 or occupied.shape[0] < nx * _CELLS_PER_POINT or occupied.shape[1] < nz * _CELLS_PER_POINT:
         raise ValueError(f"occupied map has shape {occupied.shape}; expected (L, W) covering {nx}x{nz} grid points")
-    offsets = np.array(_inflation_offsets(radius), dtype=np.int64).reshape(-1, 2)
-    base = _CELLS_PER_POINT // 2  # the cell whose upper corner is the point: index 5*g + 2
+    offsets = np.array(_inflation_offsets(radius, model), dtype=np.int64).reshape(-1, 2)
+    base = _CELLS_PER_POINT // 2  # the cell the point lies at the centre of: index 5 g + 2
     return _blocked_kernel(np.ascontiguousarray(occupied, dtype=np.bool_), nx, nz, offsets, base)
 
 
@@ -124,6 +142,7 @@ def next_action(
     bounds: tuple[float, float, float, float],
     extra_blocked: Iterable[tuple[int, int]] = (),
     horizon: int | None = None,
+    obstacles: str = "cells",
 ) -> Action | None:
     """The primitive action that heads from ``pose`` towards grid point ``goal``.
 
@@ -131,13 +150,14 @@ def next_action(
         frame of ``bounds``.
     :param extra_blocked: grid points known to be blocked although the map shows them free.
     :param horizon: camera horizon to restore first (``None`` leaves the horizon alone).
+    :param obstacles: how occupied cells block grid points (:data:`OBSTACLE_MODELS`).
     :returns: ``None`` when the agent stands at the goal, or at the reachable point nearest
         to it (nothing left to do for this sub-goal).
     """
     if horizon is not None and pose.horizon != horizon:
         return Action.LOOK_DOWN if pose.horizon < horizon else Action.LOOK_UP
     grid = grid_shape(bounds)
-    blocked = blocked_points(occupied, grid)
+    blocked = blocked_points(occupied, grid, model=obstacles)
     for point in extra_blocked:
         blocked[point] = True
     blocked[pose.gx, pose.gz] = False

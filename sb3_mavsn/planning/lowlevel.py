@@ -116,6 +116,7 @@ def low_level_action(
     first: bool,
     memory: FoundMemory | None = None,
     position: tuple[float, float] | None = None,
+    obstacles: str = "cells",
 ) -> int | None:
     """One agent's primitive action under the rules of the module docstring (``None``: sub-goal reached).
 
@@ -126,12 +127,13 @@ def low_level_action(
     :param horizon: the camera horizon BFS steps restore before moving (``None``: leave it).
     :param first: whether this is the macro step's first primitive step.
     :param memory: the agent's failed Founds; ``position`` its floor position.
+    :param obstacles: how the planner reads occupied cells (:data:`~sb3_mavsn.planning.bfs.OBSTACLE_MODELS`).
     """
     if not remaining:
         return int(Action.DONE)
     if found_claims(semantic, depth, pose, remaining, min_pixels, memory, position):
         return int(Action.FOUND)
-    action = next_action(pose, goal, occupied, bounds, blocked, horizon=horizon)
+    action = next_action(pose, goal, occupied, bounds, blocked, horizon=horizon, obstacles=obstacles)
     if action is None:
         return int(Action.ROTATE_RIGHT) if first else None
     return int(action)

@@ -7,9 +7,9 @@ import pytest
 
 from sb3_mavsn.mapping.groundtruth import ground_truth_map
 from sb3_mavsn.mapping.semantic_map import OCCUPIED
-from sb3_mavsn.planning.bfs import blocked_points, next_action
-from sb3_mavsn.scenes.families import load_scene
-from sb3_mavsn.sim.navgrid import YAW_STEP, grid_shape, reachable_mask
+from sb3_mavsn.planning.bfs import OBSTACLE_MODELS, blocked_points, next_action
+from sb3_mavsn.scenes.families import FAMILIES, load_scene
+from sb3_mavsn.sim.navgrid import YAW_STEP, grid_shape, num_components, reachable_mask
 from sb3_mavsn.sim.simulator import Action, Pose
 from sb3_mavsn.testing import box_room
 
@@ -36,6 +36,37 @@ def test_one_occupied_cell_blocks_the_points_within_the_agent_radius() -> None:
     blocked = blocked_points(occupied, GRID)
     # Points at x = (g + 0.5) * 0.25; the cell is within 0.2 m of x = 1.875 and 2.125 (g = 7, 8).
     assert set(zip(*np.nonzero(blocked), strict=False)) == {(7, 7), (7, 8), (8, 7), (8, 8)}
+
+
+def test_cell_centres_open_a_passage_that_whole_cells_close() -> None:
+    # Walls 4 cells either side of the cell centred on points gx = 7 (cells 37 +- 4): their
+    # nearest points lie 0.175 m from the points, their centres 0.2 m (the agent fits).
+    occupied = empty_map()
+    occupied[33, :] = occupied[41, :] = 1
+    cells = blocked_points(occupied, GRID, model="cells")
+    centres = blocked_points(occupied, GRID, model="centres")
+    assert cells[7].all() and not centres[7].any()
+    assert centres[6].all() and centres[8].all()  # 0.05 m and 0.05 m past the walls' centres: blocked either way
+
+
+@pytest.mark.parametrize("family", ["rooms", "apartments"])
+def test_cell_centres_keep_the_true_free_floor_in_one_piece(family: str) -> None:
+    for scene_id in FAMILIES[family].test[:6]:
+        scene = load_scene(family, scene_id)
+        occupied = ground_truth_map(scene)[OCCUPIED]
+        free = reachable_mask(scene)
+        for model in OBSTACLE_MODELS:
+            blocked = blocked_points(occupied, grid_shape(scene.bounds), model=model)
+            if model == "centres":
+                assert np.count_nonzero(free & blocked) <= 2, scene_id
+                assert num_components(free & ~blocked) == 1, scene_id
+            else:
+                assert not np.any(~free & ~blocked), scene_id  # never plans through what the simulator blocks
+
+
+def test_unknown_obstacle_model_is_rejected() -> None:
+    with pytest.raises(ValueError, match="model is 'corners'; expected one of"):
+        blocked_points(empty_map(), GRID, model="corners")
 
 
 def test_moves_straight_when_facing_a_free_goal() -> None:
