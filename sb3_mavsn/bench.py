@@ -10,6 +10,9 @@ Benchmarks run on one core (the process pins itself to a single CPU where the OS
   the same run on the same core, with their ratio (needs ``pip install miniworld``).
 - ``perception``: segmenter and mapping cost per frame, segmentation mIoU (learned and
   nearest-colour), occupied IoU of oracle maps, autoencoder IoU and compression ratio.
+- ``planner``: the low level's BFS on ground-truth occupied maps of every test scene, per family
+  and obstacle model (``EnvConfig.planner_obstacles``): free points it blocks (%), points it
+  plans through that the simulator blocks, scenes whose free floor it cuts apart.
 - ``env``: high-level agent decisions/s of ``MAVSN-v0`` with 3 agents: oracle and learned segmentation
   (raw maps), oracle segmentation with the autoencoder codec, and the paper's setting (learned
   segmentation and the autoencoder codec).
@@ -78,6 +81,18 @@ def _perception() -> dict:
     }
 
 
+def _planner() -> dict:
+    from sb3_mavsn.benchmarks.mapping import FAMILY_NAMES, planner_floor
+    from sb3_mavsn.planning.bfs import OBSTACLE_MODELS
+
+    return {
+        f"{family}_{model}_{key}": value
+        for family in FAMILY_NAMES
+        for model in OBSTACLE_MODELS
+        for key, value in planner_floor(family, model).items()
+    }
+
+
 def _env() -> dict:
     from sb3_mavsn.benchmarks.env import env_benchmark
 
@@ -119,6 +134,7 @@ BENCHMARKS: dict[str, Callable[[], dict]] = {
     "sim": _sim,
     "miniworld": _miniworld,
     "perception": _perception,
+    "planner": _planner,
     "env": _env,
     "train": _train,
     "evaluate": _evaluate,

@@ -6,6 +6,8 @@
 - :func:`map_occupied_iou`: occupied IoU of oracle-label tour maps against the ground truth,
   inside the explored area (:mod:`sb3_mavsn.mapping.groundtruth`), averaged over
   ``scenes_per_family`` test scenes of each family.
+- :func:`planner_floor`: how the low level's BFS reads a perfect occupied map under each obstacle
+  model (:data:`~sb3_mavsn.planning.bfs.OBSTACLE_MODELS`), against the simulator's free points.
 """
 
 from __future__ import annotations
@@ -15,9 +17,10 @@ import time
 import numpy as np
 
 from sb3_mavsn.mapping.groundtruth import ground_truth_map, oracle_tour_map, score_map, tour_poses
-from sb3_mavsn.mapping.semantic_map import MapFrame, SemanticMap
+from sb3_mavsn.mapping.semantic_map import OCCUPIED, MapFrame, SemanticMap
+from sb3_mavsn.planning.bfs import OBSTACLE_MODELS, blocked_points
 from sb3_mavsn.scenes.families import FAMILIES, load_scene
-from sb3_mavsn.sim.navgrid import grid_to_world
+from sb3_mavsn.sim.navgrid import grid_shape, grid_to_world, num_components, reachable_mask
 from sb3_mavsn.sim.render import Renderer
 
 FAMILY_NAMES = ("rooms", "apartments")
@@ -87,3 +90,30 @@ def map_occupied_iou(scenes_per_family: int = 3, stride: int = 2, resolution: in
     :param resolution: side of the square views in pixels.
     """
     return float(np.mean([family_occupied_iou(f, scenes_per_family, stride, resolution) for f in FAMILY_NAMES]))
+
+
+def planner_floor(family: str, model: str) -> dict[str, float]:
+    """The planner's reading of ground-truth occupied maps over every test scene of ``family``:
+    the percentage of the simulator's free grid points it blocks (``free_blocked_pct``), the
+    points it plans through that the simulator blocks (``tries_blocked``, a failed MoveAhead each
+    when walked) and the scenes whose free floor it cuts into pieces (``floors_cut``).
+
+    :param model: one of :data:`~sb3_mavsn.planning.bfs.OBSTACLE_MODELS`.
+    """
+    if model not in OBSTACLE_MODELS:
+        raise ValueError(f"model is {model!r}; expected one of {OBSTACLE_MODELS}")
+    free_points = free_blocked = tries = cut = 0
+    for index in FAMILIES[family].test:
+        scene = load_scene(family, index)
+        free = reachable_mask(scene)
+        blocked = blocked_points(ground_truth_map(scene)[OCCUPIED], grid_shape(scene.bounds), model=model)
+        free_points += int(free.sum())
+        free_blocked += int((free & blocked).sum())
+        tries += int((~free & ~blocked).sum())
+        cut += num_components(free & ~blocked) > 1
+    return {
+        "free_blocked_pct": round(100 * free_blocked / free_points, 2),
+        "tries_blocked": tries,
+        "floors_cut": cut,
+        "scenes": len(FAMILIES[family].test),
+    }

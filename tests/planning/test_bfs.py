@@ -5,11 +5,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from sb3_mavsn.benchmarks.mapping import planner_floor
 from sb3_mavsn.mapping.groundtruth import ground_truth_map
 from sb3_mavsn.mapping.semantic_map import OCCUPIED
 from sb3_mavsn.planning.bfs import OBSTACLE_MODELS, blocked_points, next_action
-from sb3_mavsn.scenes.families import FAMILIES, load_scene
-from sb3_mavsn.sim.navgrid import YAW_STEP, grid_shape, num_components, reachable_mask
+from sb3_mavsn.scenes.families import load_scene
+from sb3_mavsn.sim.navgrid import YAW_STEP, grid_shape, reachable_mask
 from sb3_mavsn.sim.simulator import Action, Pose
 from sb3_mavsn.testing import box_room
 
@@ -51,22 +52,18 @@ def test_cell_centres_open_a_passage_that_whole_cells_close() -> None:
 
 @pytest.mark.parametrize("family", ["rooms", "apartments"])
 def test_cell_centres_keep_the_true_free_floor_in_one_piece(family: str) -> None:
-    for scene_id in FAMILIES[family].test[:6]:
-        scene = load_scene(family, scene_id)
-        occupied = ground_truth_map(scene)[OCCUPIED]
-        free = reachable_mask(scene)
-        for model in OBSTACLE_MODELS:
-            blocked = blocked_points(occupied, grid_shape(scene.bounds), model=model)
-            if model == "centres":
-                assert np.count_nonzero(free & blocked) <= 2, scene_id
-                assert num_components(free & ~blocked) == 1, scene_id
-            else:
-                assert not np.any(~free & ~blocked), scene_id  # never plans through what the simulator blocks
+    cells, centres = (planner_floor(family, model) for model in OBSTACLE_MODELS)
+    assert cells["tries_blocked"] == 0 and cells["floors_cut"] > 0  # never plans into the scene, but cuts floors
+    assert centres["floors_cut"] == 0 and centres["free_blocked_pct"] < 0.5 < cells["free_blocked_pct"]
 
 
 def test_unknown_obstacle_model_is_rejected() -> None:
-    with pytest.raises(ValueError, match="model is 'corners'; expected one of"):
-        blocked_points(empty_map(), GRID, model="corners")
+    for measure in (
+        lambda: blocked_points(empty_map(), GRID, model="corners"),
+        lambda: planner_floor("rooms", "corners"),
+    ):
+        with pytest.raises(ValueError, match="model is 'corners'; expected one of"):
+            measure()
 
 
 def test_moves_straight_when_facing_a_free_goal() -> None:
