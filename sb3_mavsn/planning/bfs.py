@@ -37,8 +37,9 @@ refuses (docs/methods.md, "The planner's obstacles")."""
 
 
 @lru_cache(maxsize=8)
-def _inflation_offsets(radius: float, model: str = "cells") -> tuple[tuple[int, int], ...]:
-    """Offsets, from the cell a grid point lies in, of the cells that block the point when occupied.
+def _inflation_offsets(radius: float, model: str = "cells") -> np.ndarray:
+    """Offsets ``(K, 2)``, from the cell a grid point lies in, of the cells that block the point when
+    occupied (read-only: cached, as the planner asks every primitive step).
 
     Grid point ``g`` lies at the centre of cell ``5 g + 2`` (points sit 0.125 m into each 0.25 m
     step, cells are 0.05 m), so a cell ``d`` cells away along an axis has its nearest point
@@ -55,7 +56,9 @@ def _inflation_offsets(radius: float, model: str = "cells") -> tuple[tuple[int, 
             gap_z = max(0.0, abs(dj) - slack) * CELL_SIZE
             if gap_x * gap_x + gap_z * gap_z < radius * radius:
                 out.append((di, dj))
-    return tuple(out)
+    offsets = np.array(out, dtype=np.int64).reshape(-1, 2)
+    offsets.flags.writeable = False
+    return offsets
 
 
 @njit(cache=True)
@@ -88,7 +91,7 @@ def blocked_points(
     nx, nz = grid
     if occupied.ndim != 2 or occupied.shape[0] < nx * _CELLS_PER_POINT or occupied.shape[1] < nz * _CELLS_PER_POINT:
         raise ValueError(f"occupied map has shape {occupied.shape}; expected (L, W) covering {nx}x{nz} grid points")
-    offsets = np.array(_inflation_offsets(radius, model), dtype=np.int64).reshape(-1, 2)
+    offsets = _inflation_offsets(radius, model)
     base = _CELLS_PER_POINT // 2  # the cell the point lies at the centre of: index 5 g + 2
     return _blocked_kernel(np.ascontiguousarray(occupied, dtype=np.bool_), nx, nz, offsets, base)
 
