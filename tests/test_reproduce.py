@@ -338,19 +338,27 @@ RESULTS = Path(__file__).resolve().parents[1] / "docs" / "results"
 
 
 def _kept_result_files() -> list[Path]:
-    return sorted(RESULTS.glob("*/rows/*/*.json"))
+    return sorted(RESULTS.glob("**/rows/*/*.json"))  # <suite>/rows and <setting>/<suite>/rows
 
 
 @pytest.mark.parametrize("path", _kept_result_files(), ids=lambda p: str(p.relative_to(RESULTS)))
 def test_results_kept_in_the_repository_were_made_with_the_shipped_weights(path: Path) -> None:
     """A cell behind the README's tables goes stale when a method's weights, the segmenter or the
     codec change (its key no longer matches, so ``reproduce --kept`` stops showing it)."""
+    from sb3_mavsn.methods import method
     from sb3_mavsn.reproduce import cell_key
 
     body = json.loads(path.read_text())
     key = body["key"]
     assert path.parts[-4] == key["suite"] and path.parts[-2] == key["method"]
-    expected = cell_key(key["suite"], key["method"], key["objects"], key["agents"], key["episodes"], key["seed"], {})
+    row_options = json.loads(json.dumps(dict(method(key["method"]).options), default=str))
+    overrides = {
+        k: v for k, v in key["options"].items() if row_options.get(k, object()) != v
+    }  # e.g. --set planner_obstacles=centres
+    assert bool(overrides) == (path.parts[-5] != "results"), "cells made with --set belong in a folder of their own"
+    expected = cell_key(
+        key["suite"], key["method"], key["objects"], key["agents"], key["episodes"], key["seed"], overrides
+    )
     assert key == expected
     records = [EpisodeRecord(**r) for r in body["records"]]
     assert len(records) == key["episodes"]
