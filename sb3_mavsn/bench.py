@@ -83,13 +83,12 @@ def _perception() -> dict:
 
 def _planner() -> dict:
     from sb3_mavsn.benchmarks.mapping import FAMILY_NAMES, planner_floor
-    from sb3_mavsn.planning.bfs import OBSTACLE_MODELS
 
     return {
         f"{family}_{model}_{key}": value
         for family in FAMILY_NAMES
-        for model in OBSTACLE_MODELS
-        for key, value in planner_floor(family, model).items()
+        for model, figures in planner_floor(family).items()
+        for key, value in figures.items()
     }
 
 

@@ -92,28 +92,31 @@ def map_occupied_iou(scenes_per_family: int = 3, stride: int = 2, resolution: in
     return float(np.mean([family_occupied_iou(f, scenes_per_family, stride, resolution) for f in FAMILY_NAMES]))
 
 
-def planner_floor(family: str, model: str) -> dict[str, float]:
-    """The planner's reading of ground-truth occupied maps over every test scene of ``family``:
-    the percentage of the simulator's free grid points it blocks (``free_blocked_pct``), the
-    points it plans through that the simulator blocks (``tries_blocked``, a failed MoveAhead each
-    when walked) and the scenes whose free floor it cuts into pieces (``floors_cut``).
-
-    :param model: one of :data:`~sb3_mavsn.planning.bfs.OBSTACLE_MODELS`.
-    """
-    if model not in OBSTACLE_MODELS:
-        raise ValueError(f"model is {model!r}; expected one of {OBSTACLE_MODELS}")
-    free_points = free_blocked = tries = cut = 0
+def planner_floor(family: str) -> dict[str, dict[str, float]]:
+    """The planner's reading of ground-truth occupied maps over every test scene of ``family``,
+    per obstacle model (:data:`~sb3_mavsn.planning.bfs.OBSTACLE_MODELS`): the percentage of the
+    simulator's free grid points it blocks (``free_blocked_pct``), the points it plans through that
+    the simulator blocks (``tries_blocked``, a failed MoveAhead each when walked) and the scenes
+    whose free floor it cuts into pieces (``floors_cut``). Each scene and its map are built once
+    for all models."""
+    counts = {model: {"free_blocked": 0, "tries": 0, "cut": 0} for model in OBSTACLE_MODELS}
+    free_points = 0
     for index in FAMILIES[family].test:
         scene = load_scene(family, index)
         free = reachable_mask(scene)
-        blocked = blocked_points(ground_truth_map(scene)[OCCUPIED], grid_shape(scene.bounds), model=model)
+        occupied, grid = ground_truth_map(scene)[OCCUPIED], grid_shape(scene.bounds)
         free_points += int(free.sum())
-        free_blocked += int((free & blocked).sum())
-        tries += int((~free & ~blocked).sum())
-        cut += num_components(free & ~blocked) > 1
+        for model, count in counts.items():
+            blocked = blocked_points(occupied, grid, model=model)
+            count["free_blocked"] += int((free & blocked).sum())
+            count["tries"] += int((~free & ~blocked).sum())
+            count["cut"] += num_components(free & ~blocked) > 1
     return {
-        "free_blocked_pct": round(100 * free_blocked / free_points, 2),
-        "tries_blocked": tries,
-        "floors_cut": cut,
-        "scenes": len(FAMILIES[family].test),
+        model: {
+            "free_blocked_pct": round(100 * count["free_blocked"] / free_points, 2),
+            "tries_blocked": count["tries"],
+            "floors_cut": count["cut"],
+            "scenes": len(FAMILIES[family].test),
+        }
+        for model, count in counts.items()
     }

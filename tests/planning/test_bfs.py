@@ -52,18 +52,16 @@ def test_cell_centres_open_a_passage_that_whole_cells_close() -> None:
 
 @pytest.mark.parametrize("family", ["rooms", "apartments"])
 def test_cell_centres_keep_the_true_free_floor_in_one_piece(family: str) -> None:
-    cells, centres = (planner_floor(family, model) for model in OBSTACLE_MODELS)
+    floor = planner_floor(family)
+    assert set(floor) == set(OBSTACLE_MODELS)
+    cells, centres = floor["cells"], floor["centres"]
     assert cells["tries_blocked"] == 0 and cells["floors_cut"] > 0  # never plans into the scene, but cuts floors
     assert centres["floors_cut"] == 0 and centres["free_blocked_pct"] < 0.5 < cells["free_blocked_pct"]
 
 
 def test_unknown_obstacle_model_is_rejected() -> None:
-    for measure in (
-        lambda: blocked_points(empty_map(), GRID, model="corners"),
-        lambda: planner_floor("rooms", "corners"),
-    ):
-        with pytest.raises(ValueError, match="model is 'corners'; expected one of"):
-            measure()
+    with pytest.raises(ValueError, match="model is 'corners'; expected one of"):
+        blocked_points(empty_map(), GRID, model="corners")
 
 
 def test_moves_straight_when_facing_a_free_goal() -> None:
