@@ -54,7 +54,7 @@ from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.comm.autoencoder import DEFAULT_WEIGHTS as CODEC_WEIGHTS
 from sb3_mavsn.evaluate import EpisodeRecord, evaluate, summarise, table_header
 from sb3_mavsn.methods import SUITES, TABLES, Table, method, table
-from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS as SEGMENTER_WEIGHTS
+from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS
 
 METRICS = ("SR", "SPL", "EI")
 Cells = dict[str, dict[str, dict[str, float | None]]]
@@ -181,9 +181,10 @@ def cell_key(
     overrides: dict[str, object],
 ) -> dict[str, object]:
     """What one cell's episodes depend on: the suite, the row, the objects set and N, the tasks,
-    seed, env options, the package version and the SHA-256 of the row's weights and of the shipped
-    segmenter and map codec. (Code changes within a version are not seen: evaluate again with
-    ``--fresh`` after changing the package.)"""
+    seed, env options, the package version and the SHA-256 of the row's weights, of the shipped
+    segmenter (the one ``segmentation`` names; ``"learned"``'s for the oracle) and of the map
+    codec. (Code changes within a version are not seen: evaluate again with ``--fresh`` after
+    changing the package.)"""
     row = method(slug)
     weights = row.weights_for(suite)
     options = {**row.options, **overrides}
@@ -197,7 +198,10 @@ def cell_key(
         "options": json.loads(json.dumps(dict(sorted(options.items())), default=str)),
         "version": sb3_mavsn.__version__,
         "weights_sha256": None if weights is None else _sha256(weights),
-        "networks_sha256": {"segmenter": _sha256(SEGMENTER_WEIGHTS), "codec": _sha256(CODEC_WEIGHTS)},
+        "networks_sha256": {
+            "segmenter": _sha256(LEARNED_WEIGHTS.get(str(options.get("segmentation")), LEARNED_WEIGHTS["learned"])),
+            "codec": _sha256(CODEC_WEIGHTS),
+        },
     }
 
 

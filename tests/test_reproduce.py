@@ -205,6 +205,22 @@ def test_bad_input_is_a_one_line_error(argv: list[str], named: str, capsys: pyte
     assert named in err and "\n" not in err
 
 
+def test_a_cell_key_names_the_segmenter_its_options_select() -> None:
+    import hashlib
+
+    from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS
+    from sb3_mavsn.reproduce import cell_key
+
+    def segmenter_sha(overrides: dict[str, object]) -> object:
+        key = cell_key("rooms", "frontier", "known", 3, 200, 0, overrides)
+        return key["networks_sha256"]["segmenter"]  # type: ignore[index]
+
+    shipped = {name: hashlib.sha256(path.read_bytes()).hexdigest() for name, path in LEARNED_WEIGHTS.items()}
+    assert segmenter_sha({}) == shipped["learned"]  # frontier's paper setting
+    assert segmenter_sha({"segmentation": "oracle"}) == shipped["learned"]
+    assert segmenter_sha({"segmentation": "learned-v2"}) == shipped["learned-v2"] != shipped["learned"]
+
+
 def test_cells_are_kept_and_reused_only_for_the_same_settings(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch, ours_on_rooms: Path
 ) -> None:

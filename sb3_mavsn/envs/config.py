@@ -24,6 +24,7 @@ from dataclasses import dataclass, fields
 
 from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.envs.spaces import PoseCodec, SubgoalGrid
+from sb3_mavsn.perception.segmenters import SEGMENTERS
 from sb3_mavsn.planning.bfs import OBSTACLE_MODELS
 from sb3_mavsn.scenes.families import family_spec
 from sb3_mavsn.scenes.tasks import OBJECT_SETS, TASK_SET_SIZES
@@ -31,7 +32,7 @@ from sb3_mavsn.scenes.tasks import OBJECT_SETS, TASK_SET_SIZES
 ACTION_MODES = ("subgoal", "primitive")
 OBSERVATIONS = ("map", "rgb")
 SHARING = ("comm", "central", "none")
-SEGMENTATIONS = ("oracle", "learned")
+SEGMENTATIONS = SEGMENTERS
 CODECS = ("autoencoder", "raw")
 MAP_EVIDENCE = ("auto", "max", "votes")
 MAP_EXTENT = {"rooms": 8.0, "apartments": 12.0}
@@ -56,7 +57,9 @@ class EnvConfig:
     :param sharing: ``"comm"`` (encoded maps to agents in the sender's communication area),
         ``"central"`` (every agent sees the merged map of all) or ``"none"``.
     :param prior: use the scene-prior graph for the key-object map and the reward.
-    :param segmentation: ``"oracle"`` (renderer labels) or ``"learned"`` (shipped network).
+    :param segmentation: ``"oracle"`` (renderer labels), ``"learned"`` (the shipped network of
+        every learned-label result in the README) or ``"learned-v2"`` (the shipped network
+        trained on generated scenes: better labels, docs/perception.md).
     :param codec: message codec of ``sharing="comm"``: the lossless ``"raw"`` map (default)
         or the shipped ``"autoencoder"`` (the paper's channel: int8 codes, 88x smaller than the
         raw map, test IoU 0.95, see its model card). Raw is the default because the
@@ -64,7 +67,7 @@ class EnvConfig:
     :param map_evidence: how an agent's own map combines frames
         (:data:`~sb3_mavsn.mapping.semantic_map.EVIDENCE_MODES`): ``"max"`` (one frame's labels,
         max-merged), ``"votes"`` (per-voxel label votes over frames, so one wrong frame does not
-        flip a voxel) or ``"auto"`` (default): votes with ``segmentation="learned"``, max with
+        flip a voxel) or ``"auto"`` (default): votes with a learned segmentation, max with
         the oracle, whose labels are exact (see :attr:`evidence`).
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
@@ -165,7 +168,7 @@ class EnvConfig:
         """The own maps' evidence mode, ``"max"`` or ``"votes"`` (``map_evidence`` with ``"auto"`` resolved)."""
         if self.map_evidence != "auto":
             return self.map_evidence
-        return "votes" if self.segmentation == "learned" else "max"
+        return "max" if self.segmentation == "oracle" else "votes"
 
     @property
     def grid(self) -> int:

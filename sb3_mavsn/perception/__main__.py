@@ -1,7 +1,8 @@
 """``python -m sb3_mavsn.perception {train,eval}``: train the learned segmenter, or score it.
 
-- ``train [--frames N --epochs E --out PATH --seed S]`` renders N frames in the TRAINING scenes
-  of both families (a quarter of them with other agents in view), reduces them to region
+- ``train [--frames N --epochs E --out PATH --seed S --scenes train|generated]`` renders N
+  frames in the TRAINING scenes of both families, or in generated scenes outside every train
+  and test scene (a quarter of them with other agents in view), reduces them to region
   graphs, trains the network from scratch with a progress bar, and writes the weights
   atomically (a plain dict of tensors and metadata that loads with
   ``torch.load(weights_only=True)``).
@@ -27,7 +28,7 @@ from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, save_weights
 from sb3_mavsn.perception.scores import iou_per_class, mean_iou
 from sb3_mavsn.perception.training import AGENTS_IN_VIEW, gather_graphs, test_confusion, train_regionnet
-from sb3_mavsn.scenes.families import FAMILIES
+from sb3_mavsn.scenes.families import FAMILIES, GENERATED
 from sb3_mavsn.world.labels import CATALOG_DIGEST, LABEL_NAMES, NUM_LABELS
 
 
@@ -55,10 +56,17 @@ def _train(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     data = gather_graphs(
-        args.frames, "train", args.seed, args.resolution, True, agents_in_view=args.agents_in_view, upright=args.upright
+        args.frames,
+        args.scenes,
+        args.seed,
+        args.resolution,
+        True,
+        agents_in_view=args.agents_in_view,
+        upright=args.upright,
+        floor=args.floor,
     )
     render_s = time.perf_counter() - start
-    config = NetConfig(NUM_LABELS, hidden=args.hidden, rounds=args.rounds, upright=args.upright)
+    config = NetConfig(NUM_LABELS, hidden=args.hidden, rounds=args.rounds, upright=args.upright, floor=args.floor)
     net, summary = train_regionnet(data, config, args.epochs, args.batch_frames, args.lr, args.seed, progress=True)
     meta: dict[str, object] = {
         **summary,
@@ -66,7 +74,7 @@ def _train(args: argparse.Namespace) -> int:
         "catalog_digest": CATALOG_DIGEST,
         "resolution": args.resolution,
         "families": sorted(FAMILIES),
-        "split": "train",
+        "split": args.scenes,
         "agents_in_view": args.agents_in_view,
         "threads": args.threads,
         "render_seconds": round(render_s, 1),
@@ -108,12 +116,24 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--hidden", type=_positive, default=256, help="width of the region embeddings")
     train.add_argument("--rounds", type=int, default=2, help="message-passing rounds between adjacent regions")
     train.add_argument("--seed", type=int, default=0)
+    train.add_argument(
+        "--scenes",
+        choices=("train", GENERATED),
+        default="train",
+        help="frames from the families' training scenes, or from generated scenes outside every train and test scene",
+    )
     train.add_argument("--resolution", type=_positive, default=128, help="frame side in pixels")
     train.add_argument(
         "--flat",
         dest="upright",
         action="store_false",
         help="heights along the image's vertical, not the world's (the network then ignores the camera horizon)",
+    )
+    train.add_argument(
+        "--floor-heights",
+        dest="floor",
+        action="store_true",
+        help="heights above the floor (the camera's height added), not above the camera",
     )
     train.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
     train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
@@ -129,6 +149,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "train":
         if args.rounds < 0:
             raise ValueError(f"rounds is {args.rounds}; expected 0 or more")
+        if args.floor and not args.upright:
+            raise ValueError("--floor-heights measures heights along the world's vertical; it cannot go with --flat")
         return _train(args)
     return _eval(args)
 

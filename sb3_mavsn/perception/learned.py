@@ -6,20 +6,20 @@ from __future__ import annotations
 
 import time
 from collections.abc import Sequence
-from functools import lru_cache
+from functools import cache
 from pathlib import Path
 
 import numpy as np
 
 from sb3_mavsn.perception.network import RegionNet, load_weights
 from sb3_mavsn.perception.scores import mean_iou
-from sb3_mavsn.perception.segmenters import Segmenter
+from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS, Segmenter
 from sb3_mavsn.processes import torch_threads
 from sb3_mavsn.sim.render import View
 from sb3_mavsn.world.labels import CATALOG_DIGEST, NUM_LABELS
 
-DEFAULT_WEIGHTS = Path(__file__).resolve().parent / "weights" / "segmenter.pt"
-"""The trained weights shipped with the package."""
+DEFAULT_WEIGHTS = LEARNED_WEIGHTS["learned"]
+"""The trained weights shipped with the package under ``segmentation="learned"``."""
 
 
 class LearnedSegmenter(Segmenter):
@@ -48,7 +48,7 @@ class LearnedSegmenter(Segmenter):
             the catalog digest its labels follow (older weights: their labels cannot be checked).
         """
         if path is None:
-            return _default_segmenter()
+            return cls.shipped("learned")
         net, meta = load_weights(path)
         if "catalog_digest" not in meta:
             raise ValueError(
@@ -57,6 +57,17 @@ class LearnedSegmenter(Segmenter):
             )
         return cls(net, meta)
 
+    @staticmethod
+    def shipped(name: str) -> LearnedSegmenter:
+        """The segmenter shipped as ``name`` (a key of :data:`~sb3_mavsn.perception.segmenters.LEARNED_WEIGHTS`),
+        loaded once per process.
+
+        :raises ValueError: for another name.
+        """
+        if name not in LEARNED_WEIGHTS:
+            raise ValueError(f"no segmenter is shipped as {name!r}; expected one of {tuple(LEARNED_WEIGHTS)}")
+        return _shipped_segmenter(name)
+
     def segment(self, view: View) -> np.ndarray:
         """Labels ``(H, W)`` int16 of one view.
 
@@ -64,22 +75,26 @@ class LearnedSegmenter(Segmenter):
         """
         if view.rgb is None:
             raise ValueError("view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
-        return self.segment_arrays(view.rgb[None], view.depth[None], _horizons([view]))[0]
+        return self.segment_arrays(view.rgb[None], view.depth[None], _horizons([view]), self._camera_heights([view]))[0]
 
     def segment_views(self, views: Sequence[View]) -> np.ndarray:
         """Labels ``(N, H, W)`` int16 of same-sized views, in one network pass."""
         if any(v.rgb is None for v in views):
             raise ValueError("a view has no rgb image (rendered with rgb=False); the learned segmenter needs colour")
         rgb, depth = np.stack([v.rgb for v in views]), np.stack([v.depth for v in views])
-        return self.segment_arrays(rgb, depth, _horizons(views))
+        return self.segment_arrays(rgb, depth, _horizons(views), self._camera_heights(views))
 
-    def segment_arrays(self, rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray) -> np.ndarray:
-        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8, ``depth`` ``(N, H, W)`` metres
-        and camera ``horizons`` ``(N,)`` in degrees.
+    def segment_arrays(
+        self, rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray, camera_heights: np.ndarray | None = None
+    ) -> np.ndarray:
+        """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8, ``depth`` ``(N, H, W)`` metres,
+        camera ``horizons`` ``(N,)`` in degrees and ``camera_heights`` ``(N,)`` in metres above the
+        floor (read by a network with :attr:`~sb3_mavsn.perception.network.NetConfig.floor` only).
 
         The network was trained on 128x128 frames.
 
-        :raises ValueError: naming ``rgb`` or ``depth`` when its shape or dtype is wrong.
+        :raises ValueError: naming ``rgb``, ``depth``, ``horizons`` or ``camera_heights`` when its
+            shape or dtype is wrong, or when a floor network gets no camera heights.
         """
         rgb, depth = np.asarray(rgb), np.asarray(depth)
         if rgb.ndim != 4 or rgb.shape[-1] != 3 or rgb.dtype != np.uint8 or 0 in rgb.shape:
@@ -89,7 +104,24 @@ class LearnedSegmenter(Segmenter):
         horizons = np.asarray(horizons, dtype=np.float64)
         if horizons.shape != rgb.shape[:1] or not np.all(np.isfinite(horizons)):
             raise ValueError(f"horizons has shape {horizons.shape}; expected ({rgb.shape[0]},) finite degrees")
-        return self.net.predict(rgb, depth, horizons)
+        if camera_heights is not None:
+            camera_heights = np.asarray(camera_heights, dtype=np.float64)
+            if camera_heights.shape != rgb.shape[:1] or not np.all(np.isfinite(camera_heights)):
+                raise ValueError(
+                    f"camera_heights has shape {camera_heights.shape}; expected ({rgb.shape[0]},) finite metres"
+                )
+        return self.net.predict(rgb, depth, horizons, camera_heights)
+
+    def _camera_heights(self, views: Sequence[View]) -> np.ndarray | None:
+        """The camera heights of ``views`` for a network that reads them, else ``None``.
+
+        :raises ValueError: if such a network gets a view without one.
+        """
+        if not self.net.config.floor:
+            return None
+        if any(v.camera_height is None for v in views):
+            raise ValueError("a view has no camera height (View.camera_height is None); this segmenter needs it")
+        return np.array([v.camera_height for v in views], dtype=np.float64)
 
 
 def _horizons(views: Sequence[View]) -> np.ndarray:
@@ -102,9 +134,9 @@ def _horizons(views: Sequence[View]) -> np.ndarray:
     return np.array([v.horizon for v in views], dtype=np.float64)
 
 
-@lru_cache(maxsize=1)
-def _default_segmenter() -> LearnedSegmenter:
-    return LearnedSegmenter(*load_weights(DEFAULT_WEIGHTS))
+@cache
+def _shipped_segmenter(name: str) -> LearnedSegmenter:
+    return LearnedSegmenter(*load_weights(LEARNED_WEIGHTS[name]))
 
 
 def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
@@ -118,7 +150,10 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
     for family in ("rooms", "apartments"):
         f = sample_frames(family, "test", 10, seed=3)
         blank = np.zeros(f.semantic.shape[1:], dtype=np.int32)
-        views += [View(c, d, s, blank, h) for c, d, s, h in zip(f.rgb, f.depth, f.semantic, f.horizon, strict=True)]
+        views += [
+            View(c, d, s, blank, h, f.camera_height)
+            for c, d, s, h in zip(f.rgb, f.depth, f.semantic, f.horizon, strict=True)
+        ]
     with torch_threads(1):
         for v in views:
             seg.segment(v)

@@ -38,6 +38,8 @@ from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 
 NUM_FEATURES = 30
 """Descriptors per region (see :func:`region_graph`)."""
+HEIGHT_FEATURES = slice(24, 27)
+"""The descriptors that are heights: a region's mean, lowest and highest point (see :func:`region_graph`)."""
 NUM_RELATIONS = 3
 """Edge kinds between adjacent regions: any neighbour, the neighbour below, the neighbour above."""
 CHROMA_TOLERANCE = 0.02
@@ -62,12 +64,17 @@ class NetConfig:
     :param upright: the height descriptors are heights above the camera along the world's
         vertical (from the camera horizon, which every agent knows), not along the image's
         vertical axis. Weights written before this option load with ``False``.
+    :param floor: the height descriptors are heights above the *floor* (the camera's height,
+        which every agent knows, added), so that one network reads the same heights behind
+        the rooms' 1.5 m and the apartments' 0.9 m cameras. Needs ``upright``; weights written
+        before this option load with ``False``.
     """
 
     num_labels: int
     hidden: int = 256
     rounds: int = 2
     upright: bool = False
+    floor: bool = False
 
     def to_dict(self) -> dict[str, object]:
         """Plain-type form for the weights file."""
@@ -85,10 +92,11 @@ class NetConfig:
                 int(data["hidden"]),  # type: ignore[call-overload]
                 int(data["rounds"]),  # type: ignore[call-overload]
                 bool(data.get("upright", False)),
+                bool(data.get("floor", False)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"architecture metadata is malformed: {exc!r}") from None
-        if min(config.num_labels, config.hidden) <= 0 or config.rounds < 0:
+        if min(config.num_labels, config.hidden) <= 0 or config.rounds < 0 or (config.floor and not config.upright):
             raise ValueError(f"architecture metadata is malformed: {data!r}")
         return config
 
@@ -145,21 +153,35 @@ class RegionNet(nn.Module):
         return self.classifier(e)
 
     @torch.inference_mode()
-    def predict(self, rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None = None) -> np.ndarray:
+    def predict(
+        self,
+        rgb: np.ndarray,
+        depth: np.ndarray,
+        horizons: np.ndarray | None = None,
+        camera_heights: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Labels ``(N, H, W)`` int16 for ``rgb`` ``(N, H, W, 3)`` uint8 and ``depth`` ``(N, H, W)`` metres.
 
         :param horizons: ``(N,)`` camera horizons in degrees; needed by an :attr:`NetConfig.upright` network.
-        :raises ValueError: if an upright network gets no horizons.
+        :param camera_heights: ``(N,)`` camera heights above the floor in metres; needed by an
+            :attr:`NetConfig.floor` network.
+        :raises ValueError: if an upright network gets no horizons, or a floor network no camera heights.
         """
         if self.config.upright and horizons is None:
             raise ValueError("this segmenter reads heights along the world's vertical; pass the camera horizons")
-        graph = region_graph(rgb, depth, horizons if self.config.upright else None)
+        if self.config.floor and camera_heights is None:
+            raise ValueError("this segmenter reads heights above the floor; pass the camera heights")
+        graph = region_graph(
+            rgb, depth, horizons if self.config.upright else None, camera_heights if self.config.floor else None
+        )
         logits = self(torch.from_numpy(graph.features), torch.from_numpy(graph.edges), torch.from_numpy(graph.weights))
         labels = logits.argmax(dim=1).to(torch.int16).numpy()
         return labels[graph.regions]
 
 
-def region_graph(rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None = None) -> RegionGraph:
+def region_graph(
+    rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None = None, camera_heights: np.ndarray | None = None
+) -> RegionGraph:
     """Regions, descriptors and adjacency of a batch of frames.
 
     Descriptors of a region (pixels ``p``, depth ``d`` in metres, focal length ``f`` pixels):
@@ -169,7 +191,8 @@ def region_graph(rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None
     to the nearer side and width (fractions of the frame); mean row; whether it touches the
     frame border; log fill ratio of its bounding box; log aspect ratio; mean, min and max
     height above the camera (``-row offset / f * d`` along the image's vertical, or along the
-    world's vertical from ``horizons`` ``(N,)`` in degrees) and the log of its extent; mean
+    world's vertical from ``horizons`` ``(N,)`` in degrees; above the floor when the
+    ``camera_heights`` ``(N,)`` in metres are given) and the log of its extent; mean
     brightness step between horizontal and between vertical neighbours (texture).
     """
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
@@ -177,6 +200,7 @@ def region_graph(rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None
     n, h, w, _ = rgb.shape
     focal = 0.5 * w / math.tan(math.radians(FIELD_OF_VIEW_DEG) / 2)
     tilt = np.zeros(n) if horizons is None else np.radians(np.asarray(horizons, dtype=np.float64).reshape(n))
+    lift = None if camera_heights is None else np.asarray(camera_heights, dtype=np.float32).reshape(n)
     regions = np.empty((n, h, w), dtype=np.int64)
     features, edges, weights = [], [], []
     offset = 0
@@ -184,6 +208,8 @@ def region_graph(rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None
         terms = _pixel_terms(rgb[k], _LOG1P, _BY_SUM)
         count = _find_regions(terms, depth[k], regions[k])
         f, pairs = _describe(rgb[k], terms, depth[k], regions[k], count, focal, math.sin(tilt[k]), math.cos(tilt[k]))
+        if lift is not None:
+            f[:, HEIGHT_FEATURES] += lift[k]
         e, wt = _adjacency(pairs, count)
         features.append(f)
         edges.append(e + offset)

@@ -4,10 +4,13 @@
 - :class:`~sb3_mavsn.perception.learned.LearnedSegmenter` (torch; imported only when asked
   for) splits the frame into regions (nearly the object instances) and classifies them with a
   small torch graph network (:mod:`sb3_mavsn.perception.network`) trained from scratch on
-  frames rendered in the training scenes of both families; it stands in for the paper's Mask
-  R-CNN fine-tuned on THOR frames. It reads RGB *and depth* (the agents are RGB-D), where the
-  paper segments RGB alone. The trained weights ship inside the package
-  (``weights/segmenter.pt``, described by ``weights/MODEL_CARD.md``).
+  rendered frames; it stands in for the paper's Mask R-CNN fine-tuned on THOR frames. It reads
+  RGB *and depth* (the agents are RGB-D), where the paper segments RGB alone. Two trained
+  networks ship inside the package (:data:`LEARNED_WEIGHTS`, described by
+  ``weights/MODEL_CARD.md``): ``"learned"`` (``weights/segmenter.pt``, trained on the families'
+  training scenes; every learned-label result of the README) and ``"learned-v2"``
+  (``weights/segmenter-v2.pt``, trained on generated scenes with heights above the floor:
+  better labels, not yet behind the README's tables).
 
 Both return ``(H, W)`` int16 label ids (:mod:`sb3_mavsn.world.labels`) for one view, and
 ``(N, H, W)`` for a batch. This module imports no torch.
@@ -23,7 +26,13 @@ import numpy as np
 
 from sb3_mavsn.sim.render import View
 
-SEGMENTERS = ("oracle", "learned")
+WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
+LEARNED_WEIGHTS: dict[str, Path] = {
+    "learned": WEIGHTS_DIR / "segmenter.pt",
+    "learned-v2": WEIGHTS_DIR / "segmenter-v2.pt",
+}
+"""The shipped weights file of each learned segmenter name."""
+SEGMENTERS = ("oracle", *LEARNED_WEIGHTS)
 
 
 class Segmenter(ABC):
@@ -54,13 +63,13 @@ class OracleSegmenter(Segmenter):
 def make_segmenter(name: str, weights: str | Path | None = None) -> Segmenter:
     """The segmenter called ``name`` (one of :data:`SEGMENTERS`).
 
-    :param weights: weights file of the learned segmenter (default: the shipped one).
+    :param weights: weights file of a learned segmenter (default: the one shipped under ``name``).
     :raises ValueError: for an unknown name, or bad weights.
     """
     if name == "oracle":
         return OracleSegmenter()
-    if name == "learned":
+    if name in LEARNED_WEIGHTS:
         from sb3_mavsn.perception.learned import LearnedSegmenter
 
-        return LearnedSegmenter.from_file(weights)
+        return LearnedSegmenter.from_file(weights) if weights is not None else LearnedSegmenter.shipped(name)
     raise ValueError(f"unknown segmenter {name!r}; expected one of {SEGMENTERS}")

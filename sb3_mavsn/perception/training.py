@@ -1,9 +1,11 @@
 """Training and scoring the learned segmenter on frames rendered in the scene families.
 
 Frames come from :func:`~sb3_mavsn.perception.frames.sample_frames` over the TRAINING scenes
-of both families. Each frame is reduced at once to its region graph
-(:func:`~sb3_mavsn.perception.network.region_graph`) and each region to its ground-truth
-majority label and pixel count, so even tens of thousands of frames take little memory.
+of both families, or over scenes of the ``"generated"`` pool (drawn from the same generators
+outside every train and test scene: many more object instances). Each frame is reduced at
+once to its region graph (:func:`~sb3_mavsn.perception.network.region_graph`) and each region
+to its ground-truth majority label and pixel count, so even tens of thousands of frames take
+little memory.
 
 The loss is a cross-entropy per region weighted by ``area * s_c``, ``s_c = sqrt(f_ref / f_c)``
 for a label of training-set pixel frequency ``f_c``: a label's weight grows like
@@ -23,14 +25,16 @@ import torch
 from torch.nn import functional as F  # noqa: N812 - the universal torch spelling
 from tqdm import tqdm
 
-from sb3_mavsn.perception.frames import sample_frames
+from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE, sample_frames
 from sb3_mavsn.perception.network import NetConfig, RegionNet, region_graph
 from sb3_mavsn.perception.scores import confusion
-from sb3_mavsn.scenes.families import FAMILIES, family_spec
+from sb3_mavsn.scenes.families import FAMILIES, GENERATED, family_spec
 from sb3_mavsn.world.labels import NUM_LABELS
 
 FRAMES_PER_SCENE_CHUNK = 8
 """Frames rendered per scene in one pass before they are reduced to regions."""
+GENERATED_SCENES_PER_CHUNK = 64
+"""Scenes of the ``"generated"`` pool rendered in one pass before their frames are reduced to regions."""
 AGENTS_IN_VIEW = 0.25
 """Share of training and test frames that show other agents (the ``Agent`` label)."""
 
@@ -53,6 +57,8 @@ class GraphSet:
     edge_start: np.ndarray
     upright: bool = False
     """Whether the height descriptors are along the world's vertical (:class:`NetConfig` ``upright``)."""
+    floor: bool = False
+    """Whether the height descriptors are above the floor (:class:`NetConfig` ``floor``)."""
 
     @property
     def num_frames(self) -> int:
@@ -85,11 +91,14 @@ def gather_graphs(
     progress: bool = False,
     agents_in_view: float = AGENTS_IN_VIEW,
     upright: bool = False,
+    floor: bool = False,
 ) -> GraphSet:
     """Region graphs of ``count`` frames of ``split`` scenes, half from each family
     (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
-    heights along the world's vertical, see :class:`~sb3_mavsn.perception.network.NetConfig`).
+    heights along the world's vertical and ``floor``: above the floor, see
+    :class:`~sb3_mavsn.perception.network.NetConfig`).
 
+    :param split: ``"train"`` or ``"generated"`` (``"test"`` works too, for scoring).
     :raises ValueError: if ``count`` is below the number of families, or for a bad split.
     """
     if count < len(FAMILIES):
@@ -98,12 +107,18 @@ def gather_graphs(
     bar = tqdm(total=count, desc="render frames", unit="frame", disable=not progress)
     for k, family in enumerate(sorted(FAMILIES)):
         share = count // len(FAMILIES) + int(k < count % len(FAMILIES))
-        chunk = FRAMES_PER_SCENE_CHUNK * len(family_spec(family).split(split))
+        if split == GENERATED:
+            chunk = GENERATED_FRAMES_PER_SCENE * GENERATED_SCENES_PER_CHUNK
+        else:
+            chunk = FRAMES_PER_SCENE_CHUNK * len(family_spec(family).split(split))
         for c, start in enumerate(range(0, share, chunk)):
             m = min(chunk, share - start)
             frame_seed = seed * 1_000_003 + k * 10_007 + c
-            frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view)
-            graph = region_graph(frames.rgb, frames.depth, frames.horizon if upright else None)
+            first = start // GENERATED_FRAMES_PER_SCENE
+            frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view, first_scene=first)
+            graph = region_graph(
+                frames.rgb, frames.depth, frames.horizon if upright else None, frames.camera_heights if floor else None
+            )
             votes = np.bincount(
                 graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
             ).reshape(graph.num_regions, NUM_LABELS)
@@ -133,6 +148,7 @@ def gather_graphs(
         region_start=np.concatenate([[0], np.cumsum(region_counts)]),
         edge_start=np.concatenate([[0], np.cumsum(edge_counts)]),
         upright=upright,
+        floor=floor,
     )
 
 
@@ -170,14 +186,15 @@ def train_regionnet(
     frames (message passing needs a frame's regions together).
 
     :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, or when ``config`` and
-        ``data`` disagree on ``upright`` (the network would predict from other features than it
-        was trained on).
+        ``data`` disagree on ``upright`` or ``floor`` (the network would predict from other
+        features than it was trained on).
     """
-    if config.upright != data.upright:
-        raise ValueError(
-            f"config.upright is {config.upright} but the graphs were gathered with upright={data.upright}; "
-            "expected the same"
-        )
+    for name in ("upright", "floor"):
+        if getattr(config, name) != getattr(data, name):
+            raise ValueError(
+                f"config.{name} is {getattr(config, name)} but the graphs were gathered with "
+                f"{name}={getattr(data, name)}; expected the same"
+            )
     for name, value in (("epochs", epochs), ("batch_frames", batch_frames)):
         if value <= 0:
             raise ValueError(f"{name} is {value!r}; expected a positive integer")
@@ -224,15 +241,17 @@ def train_regionnet(
 
 
 def test_confusion(
-    segment: Callable[[np.ndarray, np.ndarray, np.ndarray], np.ndarray],
+    segment: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray],
     family: str,
     frames: int,
     seed: int = 1,
     agents_in_view: float = AGENTS_IN_VIEW,
 ) -> np.ndarray:
-    """Confusion matrix of ``segment(rgb, depth, horizons) -> labels`` on ``frames`` frames of
-    ``family``'s TEST scenes, ``agents_in_view`` of them with other agents in view."""
+    """Confusion matrix of ``segment(rgb, depth, horizons, camera_heights) -> labels`` on
+    ``frames`` frames of ``family``'s TEST scenes, ``agents_in_view`` of them with other agents
+    in view."""
     test = sample_frames(family, "test", frames, seed=seed, agents_in_view=agents_in_view)
     chunks = [slice(i, i + 32) for i in range(0, frames, 32)]
-    predicted = np.concatenate([segment(test.rgb[c], test.depth[c], test.horizon[c]) for c in chunks])
+    heights = test.camera_heights
+    predicted = np.concatenate([segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in chunks])
     return confusion(test.semantic, predicted, NUM_LABELS)

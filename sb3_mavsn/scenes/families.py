@@ -8,6 +8,11 @@
   train, 60-74 (layouts 12-14) test.
 
 A scene is a pure function of (family, index); generated scenes are cached in memory.
+
+Beyond the splits, :func:`generated_scene` draws further scenes from the same generator with
+seeds outside those of the family's scenes (split ``"generated"``): never a train or test
+scene, they give the learned segmenter many more object instances to learn from than the
+train split's 80 rooms and 60 apartments hold.
 """
 
 from __future__ import annotations
@@ -21,10 +26,14 @@ from sb3_mavsn.world.catalog import ROOM_TYPES
 from sb3_mavsn.world.model import Scene
 
 SPLITS = ("train", "test")
+GENERATED = "generated"
+"""Name of the open-ended pool of :func:`generated_scene` scenes (not a split of the family)."""
 _ROOMS_PER_TYPE = 30
 _TRAIN_ROOMS_PER_TYPE = 20
 _VARIANTS = 5
 _FAMILY_SEEDS = {"rooms": 20_211_001, "apartments": 20_211_002}
+_GENERATED_SEEDS = {"rooms": 30_211_001, "apartments": 30_211_002}
+"""Seed bases of :func:`generated_scene`: ``base * 10**7 + k`` never equals a seed of the family's own scenes."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +111,25 @@ def _generate(family: str, index: int) -> Scene:
         return generate_room(family, index, room_type_of(index), seed * 1000 + index, spec.camera_height)
     layout = index // _VARIANTS
     return generate_apartment(family, index, seed * 1000 + layout, seed * 100_000 + index, spec.camera_height)
+
+
+def generated_scene(family: str, k: int) -> Scene:
+    """Scene ``k`` (0, 1, ...) of ``family``'s generator outside its train and test scenes (not cached).
+
+    Rooms cycle over the room types; every generated apartment has a wall layout of its own.
+    Its :attr:`~sb3_mavsn.world.model.Scene.index` is ``num_scenes + k``, so it is never
+    mistaken for a scene of the family.
+
+    :raises ValueError: for an unknown family or a negative or non-integer ``k``.
+    """
+    spec = family_spec(family)
+    if not is_integer(k) or k < 0:
+        raise ValueError(f"generated scene {k!r} is invalid: expected an integer >= 0")
+    seed = _GENERATED_SEEDS[family] * 10**7 + int(k)
+    index = spec.num_scenes + int(k)
+    if family == "rooms":
+        return generate_room(family, index, ROOM_TYPES[int(k) % len(ROOM_TYPES)], seed, spec.camera_height)
+    return generate_apartment(family, index, seed, seed + 5 * 10**6, spec.camera_height)
 
 
 def clear_scene_cache() -> None:

@@ -57,6 +57,9 @@ class View:
     horizon: float | None = None
     """The camera's horizon in degrees (positive looks down), which the camera's owner knows
     (the renderer always sets it; ``None`` for a view built without one)."""
+    camera_height: float | None = None
+    """The camera's height above the floor in metres, which the camera's owner knows too (the
+    renderer always sets it; ``None`` for a view built without one)."""
 
 
 class _RayTables:
@@ -337,6 +340,7 @@ class Renderer:
                 semantic=images[2][v],
                 instance=images[1][v],
                 horizon=float(cameras[v][3]),
+                camera_height=self.scene.camera_height,
             )
             for v in range(V)
         ]

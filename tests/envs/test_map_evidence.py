@@ -46,13 +46,15 @@ def episode_digest(**options: object) -> str:
 def test_auto_is_max_under_the_oracle_and_votes_with_learned_labels() -> None:
     assert EnvConfig().evidence == "max"
     assert EnvConfig(segmentation="learned").evidence == "votes"
+    assert EnvConfig(segmentation="learned-v2").evidence == "votes"
     assert EnvConfig(segmentation="learned", map_evidence="max").evidence == "max"
     assert EnvConfig(map_evidence="votes").evidence == "votes"
     assert episode_digest() == episode_digest(map_evidence="max")
 
 
-def test_learned_labels_map_with_votes_and_observations_stay_in_the_space() -> None:
-    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=2, codec="raw", segmentation="learned", max_steps=25)
+@pytest.mark.parametrize("segmentation", ["learned", "learned-v2"])
+def test_learned_labels_map_with_votes_and_observations_stay_in_the_space(segmentation: str) -> None:
+    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=2, codec="raw", segmentation=segmentation, max_steps=25)
     observations, _ = env.reset(seed=1)
     assert all(know.own.evidence == "votes" and know.fused is not know.received for know in env._know)
     rng = np.random.default_rng(1)

@@ -32,7 +32,7 @@ def test_nearest_colour_learns_flat_colours_exactly() -> None:
     rgb[0, 0, :] = (200, 10, 10)
     rgb[0, 1, :] = (10, 10, 200)
     semantic = np.array([[[4, 4], [7, 7]]], dtype=np.int16)
-    model = NearestColourSegmenter.fit(Frames(rgb, np.ones((1, 2, 2), np.float32), semantic, np.zeros(1)))
+    model = NearestColourSegmenter.fit(Frames(rgb, np.ones((1, 2, 2), np.float32), semantic, np.zeros(1), 1.5))
     assert np.array_equal(model.predict(rgb), semantic)
 
 

@@ -7,15 +7,17 @@ import pytest
 import torch
 
 from sb3_mavsn.perception.__main__ import main
-from sb3_mavsn.perception.frames import Frames, sample_frames
+from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE, Frames, sample_frames
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import NearestColourSegmenter
 from sb3_mavsn.perception.network import (
     _BY_SUM,
     _LOG1P,
+    HEIGHT_FEATURES,
     NUM_RELATIONS,
     WEIGHTS_FORMAT,
     NetConfig,
+    RegionNet,
     _adjacency,
     _find_regions,
     _pixel_terms,
@@ -23,12 +25,12 @@ from sb3_mavsn.perception.network import (
     region_graph,
 )
 from sb3_mavsn.perception.scores import confusion, mean_iou
-from sb3_mavsn.perception.segmenters import OracleSegmenter, make_segmenter
+from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS, OracleSegmenter, make_segmenter
 from sb3_mavsn.perception.training import gather_graphs, train_regionnet
-from sb3_mavsn.scenes.families import load_scene
+from sb3_mavsn.scenes.families import generated_scene, load_scene
 from sb3_mavsn.sim.navgrid import grid_to_world, reachable_mask
 from sb3_mavsn.sim.render import Renderer, View
-from sb3_mavsn.world.labels import AGENT_LABEL, CATALOG_DIGEST, NUM_LABELS
+from sb3_mavsn.world.labels import AGENT_LABEL, CATALOG_DIGEST, NUM_LABELS, NUM_STRUCTURE_LABELS, category_label
 
 
 @pytest.fixture(scope="module")
@@ -54,14 +56,15 @@ def test_oracle_returns_a_copy_of_the_renderer_labels(view: View) -> None:
     assert np.array_equal(oracle.segment_views([view, view]), np.stack([view.semantic] * 2))
 
 
-def test_shipped_weights_load_as_plain_tensors_and_segment_a_frame(view: View) -> None:
-    payload = torch.load(DEFAULT_WEIGHTS, weights_only=True)
+@pytest.mark.parametrize("name", list(LEARNED_WEIGHTS))
+def test_shipped_weights_load_as_plain_tensors_and_segment_a_frame(name: str, view: View) -> None:
+    payload = torch.load(LEARNED_WEIGHTS[name], weights_only=True)
     assert payload["format"] == WEIGHTS_FORMAT
     assert payload["meta"]["num_labels"] == NUM_LABELS and payload["meta"]["resolution"] == 128
     assert payload["meta"]["catalog_digest"] == CATALOG_DIGEST and payload["config"]["upright"]
-    assert DEFAULT_WEIGHTS.stat().st_size <= 10_000_000
-    seg = make_segmenter("learned")
-    assert isinstance(seg, LearnedSegmenter) and seg.needs_rgb
+    assert LEARNED_WEIGHTS[name].stat().st_size <= 10_000_000
+    seg = make_segmenter(name)
+    assert isinstance(seg, LearnedSegmenter) and seg.needs_rgb and seg is LearnedSegmenter.shipped(name)
     labels = seg.segment(view)
     assert labels.shape == (128, 128) and labels.dtype == np.int16
     assert labels.min() >= 0 and labels.max() < NUM_LABELS
@@ -262,3 +265,62 @@ def test_weights_without_a_catalog_digest_are_refused_in_one_line(tmp_path) -> N
     with pytest.raises(ValueError, match="carry no catalog_digest") as error:
         LearnedSegmenter.from_file(older)
     assert CATALOG_DIGEST in str(error.value) and "\n" not in str(error.value)
+
+
+def test_generated_frames_come_from_consecutive_generated_scenes() -> None:
+    frames = sample_frames("rooms", "generated", 2 * GENERATED_FRAMES_PER_SCENE, seed=2, resolution=32, first_scene=3)
+    later = sample_frames("rooms", "generated", GENERATED_FRAMES_PER_SCENE, seed=2, resolution=32, first_scene=4)
+    assert not np.array_equal(frames.rgb[:GENERATED_FRAMES_PER_SCENE], later.rgb)
+    again = sample_frames("rooms", "generated", 2 * GENERATED_FRAMES_PER_SCENE, seed=2, resolution=32, first_scene=3)
+    assert np.array_equal(frames.rgb, again.rgb) and np.array_equal(frames.semantic, again.semantic)
+    scene = generated_scene("rooms", 3)
+    assert set(np.unique(frames.semantic[:GENERATED_FRAMES_PER_SCENE])) <= {
+        *range(NUM_STRUCTURE_LABELS),
+        *(category_label(obj.category) for obj in scene.objects),
+    }
+
+
+def test_floor_heights_shift_exactly_the_height_descriptors_by_the_camera_height(
+    test_frames: dict[str, Frames],
+) -> None:
+    frames = test_frames["apartments"]
+    above_camera = region_graph(frames.rgb[:2], frames.depth[:2], frames.horizon[:2])
+    above_floor = region_graph(frames.rgb[:2], frames.depth[:2], frames.horizon[:2], frames.camera_heights[:2])
+    assert frames.camera_height == 0.9
+    others = np.ones(above_camera.features.shape[1], dtype=bool)
+    others[HEIGHT_FEATURES] = False
+    assert np.array_equal(above_camera.features[:, others], above_floor.features[:, others])
+    lifted = above_camera.features[:, HEIGHT_FEATURES] + np.float32(0.9)
+    assert np.array_equal(lifted, above_floor.features[:, HEIGHT_FEATURES])
+    # the floor, seen at the bottom of a level view, lies near height 0 above the floor
+    level = sample_frames("rooms", "test", 4, seed=2)
+    graph = region_graph(level.rgb, level.depth, level.horizon, level.camera_heights)
+    on_floor = np.bincount(graph.regions.ravel(), weights=(level.semantic == 0).ravel(), minlength=graph.num_regions)
+    floor_regions = np.flatnonzero(on_floor > 0.9 * np.bincount(graph.regions.ravel(), minlength=graph.num_regions))
+    assert len(floor_regions) > 0 and np.abs(graph.features[floor_regions, 24]).max() < 0.05
+
+
+def test_a_floor_network_asks_for_camera_heights_and_needs_upright_heights(view: View) -> None:
+    net = RegionNet(NetConfig(NUM_LABELS, hidden=8, rounds=1, upright=True, floor=True))
+    with pytest.raises(ValueError, match="camera heights"):
+        net.predict(view.rgb[None], view.depth[None], np.array([view.horizon]))
+    labels = net.predict(view.rgb[None], view.depth[None], np.array([view.horizon]), np.array([view.camera_height]))
+    seg = LearnedSegmenter(net, {"catalog_digest": CATALOG_DIGEST})
+    assert np.array_equal(seg.segment(view), labels[0])
+    no_height = View(view.rgb, view.depth, view.semantic, view.instance, view.horizon)
+    with pytest.raises(ValueError, match="camera height"):
+        seg.segment_views([view, no_height])
+    with pytest.raises(ValueError, match="camera_heights"):
+        seg.segment_arrays(view.rgb[None], view.depth[None], np.array([30.0]), np.array([1.5, 1.5]))
+    with pytest.raises(ValueError, match="malformed"):
+        NetConfig.from_dict({"num_labels": NUM_LABELS, "hidden": 8, "rounds": 1, "upright": False, "floor": True})
+    data = gather_graphs(2, "train", seed=0, resolution=32, upright=True)
+    with pytest.raises(ValueError, match="floor"):
+        train_regionnet(data, NetConfig(NUM_LABELS, hidden=8, upright=True, floor=True), epochs=1, progress=False)
+
+
+def test_views_carry_their_camera_height_and_no_other_segmenter_is_shipped(view: View) -> None:
+    assert view.camera_height == load_scene("rooms", 25).camera_height == 1.5
+    with pytest.raises(ValueError, match="learned-v9"):
+        LearnedSegmenter.shipped("learned-v9")
+    assert LearnedSegmenter.shipped("learned") is LearnedSegmenter.from_file()

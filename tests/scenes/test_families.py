@@ -9,7 +9,15 @@ import sys
 
 import pytest
 
-from sb3_mavsn.scenes.families import FAMILIES, clear_scene_cache, family_spec, load_scene, room_type_of, scene_split
+from sb3_mavsn.scenes.families import (
+    FAMILIES,
+    clear_scene_cache,
+    family_spec,
+    generated_scene,
+    load_scene,
+    room_type_of,
+    scene_split,
+)
 from sb3_mavsn.scenes.validity import check_scene
 from sb3_mavsn.sim.navgrid import GRID_SIZE
 from sb3_mavsn.testing import box_room
@@ -213,3 +221,24 @@ def test_an_empty_fixture_room_is_valid() -> None:
 def test_validity_of_a_room_smaller_than_one_grid_cell() -> None:
     report = check_scene(box_room(0.1, 0.1))  # grid_shape (0, 0)
     assert report.free_points == 0 and not report.valid
+
+
+# ---------------------------------------------------------------------- generated scenes
+@pytest.mark.parametrize(("family", "count"), [("rooms", 4), ("apartments", 2)])
+def test_generated_scenes_are_reproducible_valid_and_none_is_a_family_scene(family: str, count: int) -> None:
+    spec = family_spec(family)
+    generated = [generated_scene(family, k) for k in range(count)]
+    assert [g.index for g in generated] == [spec.num_scenes + k for k in range(count)]
+    assert generated_scene(family, 1) == generated[1], "a generated scene is a pure function of (family, k)"
+    own = {load_scene(family, i).objects for i in range(spec.num_scenes)}
+    for scene in generated:
+        assert scene.objects not in own
+        _assert_valid(scene)
+    if family == "rooms":
+        assert [g.rooms[0].room_type for g in generated] == list(ROOM_TYPES)
+
+
+@pytest.mark.parametrize("k", [-1, 1.5, "0"])
+def test_a_bad_generated_scene_number_is_refused_naming_it(k: object) -> None:
+    with pytest.raises(ValueError, match=f"generated scene {k!r} is invalid"):
+        generated_scene("rooms", k)  # type: ignore[arg-type]
