@@ -65,13 +65,17 @@ def _perception() -> dict:
     from sb3_mavsn.comm.training import autoencoder_iou
     from sb3_mavsn.perception.learned import learned_miou, segmenter_ms
     from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
+    from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS
 
     rooms, apartments = nearest_colour_miou("rooms"), nearest_colour_miou("apartments")
+    v2 = LEARNED_WEIGHTS["learned-v2"]
     return {
         "segmenter_ms": round(segmenter_ms(), 3),
         "mapping_ms": round(mapping_ms(), 3),
         "miou_rooms": round(learned_miou("rooms"), 4),
         "miou_apartments": round(learned_miou("apartments"), 4),
+        "miou_v2_rooms": round(learned_miou("rooms", weights=v2), 4),
+        "miou_v2_apartments": round(learned_miou("apartments", weights=v2), 4),
         "nearest_colour_miou": round((rooms + apartments) / 2, 4),
         "nearest_colour_miou_rooms": round(rooms, 4),
         "nearest_colour_miou_apartments": round(apartments, 4),
