@@ -52,6 +52,8 @@ _BY_SUM = np.stack(
     [_BRIGHTNESS, np.log(_BRIGHTNESS + 0.01), CHROMA_TOLERANCE + 1.0 / (255.0 * _BRIGHTNESS + 1.0)], axis=1
 ).astype(np.float32)
 """Per channel sum ``0..765``: brightness in [0, 1], log-brightness, chromaticity tolerance of a pixel."""
+_UNIT_RGB = np.arange(256) / 255.0
+"""Each channel value's ``value / 255.0`` (float64): a table, not a division per pixel."""
 
 
 @dataclass(frozen=True)
@@ -310,7 +312,7 @@ def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:
             up = y > 0 and _same_region(terms, depth, y, x, y - 1, x)
             if left:
                 label = out[y, x - 1]
-                if up:
+                if up and out[y - 1, x] != label:  # one label: nothing to link (most pixels)
                     a, b = _root(parent, label), _root(parent, out[y - 1, x])
                     parent[max(a, b)] = min(a, b)
             elif up:
@@ -356,11 +358,12 @@ def _describe(
     pairs = np.empty((4 * h * w, 3), dtype=np.int64)
     n_pairs = 0
     for y in range(h):
+        row_height = -(y + 0.5 - h / 2) / focal * cos_tilt - sin_tilt  # a row's height per metre of depth
         for x in range(w):
             r = regions[y, x]
             d = np.float64(depth[y, x])
             lb = np.float64(terms[y, x, 4])
-            yc = (-(y + 0.5 - h / 2) / focal * cos_tilt - sin_tilt) * d
+            yc = row_height * d
             n[r] += 1
             lo[r, 0], hi[r, 0] = min(lo[r, 0], y), max(hi[r, 0], y)
             lo[r, 1], hi[r, 1] = min(lo[r, 1], x), max(hi[r, 1], x)
@@ -370,7 +373,7 @@ def _describe(
             acc[r, 0] += d
             acc[r, 1] += (d / focal) ** 2
             for c in range(3):
-                acc[r, 2 + c] += rgb[y, x, c] / 255.0
+                acc[r, 2 + c] += _UNIT_RGB[rgb[y, x, c]]
                 acc[r, 5 + c] += terms[y, x, c]
             acc[r, 8] += lb
             acc[r, 9] += lb * lb
