@@ -324,12 +324,10 @@ class MapCodec:
 
     def block_values(self, logits: torch.Tensor) -> torch.Tensor:
         """Decoded uint8 block contents ``(N, BLOCK)`` of block logits (the decoding rule above)."""
-        with torch.inference_mode():
+        with torch.inference_mode():  # whole-tensor ops, then a select: no masked gathers and scatters
             on = logits > self._logit_threshold
-            scale = self.block_scale.expand_as(logits)[on]
-            values = torch.zeros(logits.shape, dtype=torch.uint8)
-            values[on] = (torch.sigmoid(logits[on]) * scale).round().clamp(min=1).minimum(scale).to(torch.uint8)
-        return values
+            values = (torch.sigmoid(logits) * self.block_scale).round_().clamp_(min=1).minimum(self.block_scale)
+            return torch.where(on, values, 0).to(torch.uint8)
 
     def decode(self, message: np.ndarray, shape: tuple[int, ...]) -> np.ndarray:
         """The map a message carries: uint8 ``(K + 2, L, W)`` with values ``0 .. cap``.
