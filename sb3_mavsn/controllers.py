@@ -132,13 +132,41 @@ class PolicyController:
             if self.deterministic:
                 action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
                 return int(action)
-            import torch
-
-            policy = self.model.policy  # type: ignore[attr-defined]
-            tensor, _ = policy.obs_to_tensor(observation)
-            with torch.no_grad():
-                probs = policy.get_distribution(tensor).distribution.probs[0].double().numpy()
+            probs = action_probabilities(self.model.policy, observation)  # type: ignore[attr-defined]
         return int(self._rng.choice(len(probs), p=probs / probs.sum()))
+
+
+def action_probabilities(policy: Any, observation: dict[str, np.ndarray]) -> np.ndarray:
+    """A policy's action probabilities (float64) for one Dict observation: the values of
+    ``policy.get_distribution(policy.obs_to_tensor(observation)[0]).distribution.probs[0]``.
+
+    For an actor-critic policy with a categorical action distribution and no image sub-space
+    (every shipped policy) the same operations run without SB3's per-call observation checks
+    and distribution object, about a fifth of a batch-1 forward; any other policy takes SB3's path.
+    """
+    import torch
+    from stable_baselines3.common.distributions import CategoricalDistribution
+    from stable_baselines3.common.policies import ActorCriticPolicy
+    from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
+
+    spaces = getattr(policy.observation_space, "spaces", None)
+    lean = (
+        isinstance(policy, ActorCriticPolicy)
+        and isinstance(policy.action_dist, CategoricalDistribution)
+        and spaces is not None
+        and set(observation) == set(spaces)
+        and not any(is_image_space(space) for space in spaces.values())
+    )
+    with torch.no_grad():
+        if not lean:
+            tensor, _ = policy.obs_to_tensor(observation)
+            return policy.get_distribution(tensor).distribution.probs[0].double().numpy()
+        tensors = {key: torch.as_tensor(np.asarray(v)).reshape(1, *spaces[key].shape) for key, v in observation.items()}
+        inputs = preprocess_obs(tensors, policy.observation_space, policy.normalize_images)
+        features = policy.pi_features_extractor(inputs)
+        logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
+        logits = logits - logits.logsumexp(dim=-1, keepdim=True)  # what torch's Categorical(logits=...) keeps
+        return torch.softmax(logits, dim=-1)[0].double().numpy()
 
 
 CONTROLLERS: dict[str, Any] = {"random": RandomController, "frontier": FrontierController}

@@ -13,7 +13,7 @@ import pytest
 import sb3_mavsn
 from sb3_mavsn import evaluate, models
 from sb3_mavsn.cli import run_cli
-from sb3_mavsn.controllers import FrontierController, make_controller
+from sb3_mavsn.controllers import FrontierController, action_probabilities, make_controller
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.evaluate import (
     ControllerSpec,
@@ -215,6 +215,26 @@ def test_policy_actions_are_sampled_reproducibly_or_taken_as_argmax() -> None:
     argmax = PolicyController(sampled.model, deterministic=True)
     expected, _ = sampled.model.predict(observation, deterministic=True)
     assert {argmax.act(0, observation) for _ in range(3)} == {int(expected)}
+
+
+@pytest.mark.parametrize("slug", ["ours", "ours-no-semmap"])  # the spatial policy and the dense one
+def test_action_probabilities_equal_sb3s_distribution_bit_for_bit(slug: str) -> None:
+    """The lean forward of evaluation must draw what SB3's get_distribution would."""
+    import numpy as np
+    import torch
+
+    from sb3_mavsn.methods import method
+
+    row = method(slug)
+    policy = PolicyController(row.weights_for("rooms"), **row.options).model.policy
+    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=2, split="test", **row.options)
+    observations = env.reset(seed=0, options={"task_index": 0})[0]
+    observations.update(env.step({a: 0 for a in env.agents})[0])
+    for observation in observations.values():
+        copy = {key: value.copy() for key, value in observation.items()}  # obs_to_tensor reshapes in place
+        with torch_threads(1), torch.no_grad():
+            expected = policy.get_distribution(policy.obs_to_tensor(copy)[0]).distribution.probs[0].double().numpy()
+            assert np.array_equal(action_probabilities(policy, observation), expected)
 
 
 def test_policy_forward_runs_on_one_torch_thread_whatever_the_process_uses() -> None:
