@@ -36,7 +36,9 @@ two copies at the peak: 10.7 GB for 83k apartments decisions, 4.3 GB of data).
 
 from __future__ import annotations
 
-from collections.abc import Callable
+import contextlib
+import itertools
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
 
@@ -133,6 +135,10 @@ def _discounted(rewards: list[float], gamma: float) -> list[float]:
     return out[::-1]
 
 
+Trajectories = list[list[tuple[dict[str, np.ndarray], int, float]]]
+"""Per agent, the ``(observation, teacher's action, reward)`` of each of its decisions that matter."""
+
+
 def collect_demonstrations(
     env_id: str,
     num_agents: int,
@@ -142,6 +148,7 @@ def collect_demonstrations(
     student: Any = None,
     noise: float = 0.1,
     buffer: DemonstrationBuffer | None = None,
+    workers: int = 1,
     **options: Any,
 ) -> Demonstrations:
     """At least ``decisions`` agent decisions on random tasks of the env's task set, labelled by the teacher.
@@ -151,60 +158,96 @@ def collect_demonstrations(
         primitive actions other than Done, which would end the agent's episode).
     :param buffer: where the decisions are appended (``None``: a new one); the result is every
         decision the buffer holds, these and those written before.
+    :param workers: with a ``student``, processes that play its episodes
+        (:func:`~sb3_mavsn.training.demonstration_workers.student_episodes`); the same decisions
+        as one process. The teacher always plays in this process: its noise draws from the
+        generator that also draws the tasks, so its episodes cannot be split.
 
     Task ``k`` of the run is drawn from a generator seeded with ``seed`` and played with seed
     ``seed + k``, so the same arguments give the same demonstrations.
 
-    :raises ValueError: for an unknown env or option, ``decisions < 1`` or a noise outside 0..1.
+    :raises ValueError: for an unknown env or option, ``decisions < 1``, a noise outside 0..1 or
+        ``workers < 1``.
     """
     if not is_int(decisions) or decisions < 1:
         raise ValueError(f"decisions is {decisions!r}; expected a positive integer")
     if not 0.0 <= noise <= 1.0:
         raise ValueError(f"noise is {noise!r}; expected a fraction in 0..1")
+    if not is_int(workers) or workers < 1:
+        raise ValueError(f"workers is {workers!r}; expected a positive integer")
     env = sb3_mavsn.parallel_env(env_id, num_agents=num_agents, **options)
-    actor = PolicyController(student) if student is not None else None
-    choices = _noise_choices(env)
-    primitive = env.config.action_mode == "primitive"
-
-    def matters(observation: dict[str, np.ndarray], info: dict[str, Any]) -> bool:
-        """Whether the agent's action matters: with sub-goals, while it knows of a target left (then
-        its low level says Done by itself); with primitive actions, until it has said Done (the
-        policy must learn to say it, so the teacher's Done once every target is found is kept)."""
-        return not info["done"] if primitive else bool(observation["targets"].any())
-
-    rng = np.random.default_rng(seed)
-    names = list(env.possible_agents)
     if buffer is None:
         buffer = _empty_buffer(env, decisions)
     else:
         _check_buffer_fits(buffer, env, env_id)
+    rng = np.random.default_rng(seed)
+    if student is not None and workers > 1:
+        from sb3_mavsn.training.demonstration_workers import student_episodes
+
+        episodes = student_episodes(env_id, num_agents, options, student, seed, rng, env.num_tasks, workers)
+    else:
+        episodes = _episodes_here(env, student, seed, rng, noise)
     start = buffer.size
-    episode = 0
-    while buffer.size - start < decisions:
-        if actor is not None:
-            actor.reset(seed + episode)
-        obs, infos = env.reset(seed=seed + episode, options={"task_index": int(rng.integers(env.num_tasks))})
-        trajectories: list[list[tuple[dict[str, np.ndarray], int, float]]] = [[] for _ in names]
-        while env.agents:
-            labels = {name: env.teacher_action(name) for name in names}
-            if actor is not None:
-                chosen = {name: actor.act(a, obs[name]) for a, name in enumerate(names)}
-            else:
-                chosen = {
-                    name: int(choices[rng.integers(len(choices))]) if rng.random() < noise else labels[name]
-                    for name in names
-                }
-            following, rewards, _, _, following_infos = env.step(chosen)
-            for a, name in enumerate(names):
-                if matters(obs[name], infos[name]):
-                    trajectories[a].append((obs[name], labels[name], rewards[name]))
-            obs, infos = following, following_infos
-        for steps in trajectories:
-            for (observation, label, _), value in zip(steps, _discounted([s[2] for s in steps], gamma), strict=True):
-                buffer.append(observation, label, value)
-        episode += 1
+    with contextlib.closing(episodes):  # stops a worker pool as soon as enough decisions are in
+        for trajectories in episodes:
+            for steps in trajectories:
+                values = _discounted([s[2] for s in steps], gamma)
+                for (observation, label, _), value in zip(steps, values, strict=True):
+                    buffer.append(observation, label, value)
+            if buffer.size - start >= decisions:
+                break
     env.close()
     return buffer.demonstrations()
+
+
+def _episodes_here(env: Any, student: Any, seed: int, rng: np.random.Generator, noise: float) -> Iterator[Trajectories]:
+    """Episode ``k`` on task ``rng``'s next draw with seed ``seed + k``, for ``k = 0, 1, ...``, played
+    in this process by the student (sampling from a generator seeded ``seed + k``) or by the noisy teacher."""
+    names, choices = list(env.possible_agents), _noise_choices(env)
+    actor = PolicyController(student) if student is not None else None
+
+    def teacher(observations: dict[str, dict[str, np.ndarray]], labels: dict[str, int]) -> dict[str, int]:
+        return {name: _noisy_choice(rng, noise, choices, labels[name]) for name in names}
+
+    def students(observations: dict[str, dict[str, np.ndarray]], labels: dict[str, int]) -> dict[str, int]:
+        return {name: actor.act(a, observations[name]) for a, name in enumerate(names)}  # type: ignore[union-attr]
+
+    for episode in itertools.count():
+        if actor is not None:
+            actor.reset(seed + episode)
+        task_index = int(rng.integers(env.num_tasks))
+        yield play_episode(env, seed + episode, task_index, teacher if actor is None else students)
+
+
+def _noisy_choice(rng: np.random.Generator, noise: float, choices: np.ndarray, label: int) -> int:
+    """The noisy teacher's action: with probability ``noise`` a uniform one of ``choices``, else ``label``."""
+    return int(choices[rng.integers(len(choices))]) if rng.random() < noise else label
+
+
+def play_episode(
+    env: Any,
+    seed: int,
+    task_index: int,
+    act: Callable[[dict[str, dict[str, np.ndarray]], dict[str, int]], dict[str, int]],
+) -> Trajectories:
+    """One episode of a ``MAVSNParallelEnv`` on ``task_index``: ``act(observations, teacher's actions)``
+    chooses every agent's action. Decisions whose action does not matter are left out: with
+    sub-goals those of an agent that knows every target is found (its low level says Done by
+    itself); with primitive actions those after it said Done (its teacher's Done, once every
+    target is found, is kept: the policy must learn to say it)."""
+    primitive = env.config.action_mode == "primitive"
+    names = list(env.possible_agents)
+    observations, infos = env.reset(seed=seed, options={"task_index": task_index})
+    trajectories: Trajectories = [[] for _ in names]
+    while env.agents:
+        labels = {name: env.teacher_action(name) for name in names}
+        following, rewards, _, _, following_infos = env.step(act(observations, labels))
+        for a, name in enumerate(names):
+            matters = not infos[name]["done"] if primitive else bool(observations[name]["targets"].any())
+            if matters:
+                trajectories[a].append((observations[name], labels[name], rewards[name]))
+        observations, infos = following, following_infos
+    return trajectories
 
 
 def _noise_choices(env: Any) -> np.ndarray:
@@ -316,6 +359,7 @@ def imitate(
     log: Any = None,
     noise: float = 0.1,
     after_round: Callable[[list[dict[str, float]]], None] | None = None,
+    workers: int = 1,
     **options: Any,
 ) -> list[dict[str, float]]:
     """DAgger: ``rounds`` rounds of ``decisions`` labelled decisions each (the teacher plays the first,
@@ -327,6 +371,7 @@ def imitate(
         (``train`` saves the clone there as ``imitation.zip`` and writes ``run.json``, so that a run
         stopped midway keeps its finished rounds as a model that ``evaluate --model`` and
         ``shipping`` take; ``--resume`` does not continue imitation).
+    :param workers: processes for the student's rounds (see :func:`collect_demonstrations`).
     :raises ValueError: for ``rounds`` or ``epochs`` below 1 and what :func:`collect_demonstrations` rejects.
     """
     if not is_int(rounds) or rounds < 1:
@@ -338,8 +383,9 @@ def imitate(
     for round_index in range(rounds):
         student = model if round_index else None
         data = collect_demonstrations(
-            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, noise, buffer, **options
-        )
+            env_id, num_agents, decisions, seed + 1000 * round_index, model.gamma, student, noise, buffer, workers,
+            **options,
+        )  # fmt: skip
         fit = clone(model.policy, data, epochs, seed=seed, noise=noise)
         stats = {"round": round_index, "decisions": len(data), **fit}
         history.append(stats)

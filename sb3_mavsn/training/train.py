@@ -341,7 +341,8 @@ def train(config: TrainConfig) -> BaseAlgorithm:
             log = functools.partial(print, file=sys.stderr, flush=True)
             imitate(
                 model, env_id, num_agents, cfg.imitate_decisions, rounds=cfg.imitate_rounds, epochs=cfg.imitate_epochs,
-                seed=seed, log=log, noise=cfg.imitate_noise, after_round=after_round, **training,
+                seed=seed, log=log, noise=cfg.imitate_noise, after_round=after_round, workers=max(workers, 1),
+                **training,
             )  # fmt: skip
 
         evaluate = held_out_evaluator(env_id, num_agents, cfg.eval_episodes, seed, held_out) if cfg.eval_every else None

@@ -87,6 +87,22 @@ def test_labels_are_the_teachers_whoever_acts(model: PPO) -> None:
     assert played.actions[0] == env.teacher_subgoal("agent_0")
 
 
+def test_student_rounds_on_workers_give_the_decisions_of_one_process(
+    model: PPO, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Episodes played by two workers, one episode per job, come back in the one-process order."""
+    from sb3_mavsn.training import demonstration_workers
+
+    monkeypatch.setattr(demonstration_workers, "EPISODES_PER_JOB", 1)
+    here = collect_demonstrations("MAVSN-v0", 2, 60, seed=3, student=model, **SHORT)
+    spread = collect_demonstrations("MAVSN-v0", 2, 60, seed=3, student=model, workers=2, **SHORT)
+    assert len(spread) == len(here) >= 60
+    assert np.array_equal(spread.actions, here.actions) and np.array_equal(spread.returns, here.returns)
+    assert all(np.array_equal(v, here.observations[k]) for k, v in spread.observations.items())
+    with pytest.raises(ValueError, match="workers is 0; expected a positive integer"):
+        collect_demonstrations("MAVSN-v0", 2, 5, student=model, workers=0, **SHORT)
+
+
 def test_cloning_fits_the_labels() -> None:
     data = collect_demonstrations("MAVSN-v0", 1, 60, seed=1, **SHORT)
     vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=1, n_envs=1, seed=0, **SHORT)
