@@ -421,7 +421,10 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--n-envs", type=int, default=2, help="env copies (each with --agents slots)")
     parser.add_argument(
-        "--workers", type=int, default=None, help="processes for the env copies (default: one per copy and core)"
+        "--workers",
+        type=int,
+        default=None,
+        help="processes for the env copies and the imitation's student rounds (default: one per copy and core)",
     )
     parser.add_argument("--config", default=None, help="RL-Zoo YAML (default zoo_configs/<algo>.yml)")
     parser.add_argument(
