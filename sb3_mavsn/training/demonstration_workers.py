@@ -34,8 +34,9 @@ from sb3_mavsn.training.imitation import Trajectories, play_episode
 
 EPISODES_PER_JOB = 4
 """Episodes a worker plays per job: small, so that the pool stops soon after the last needed one."""
-JOBS_PER_WORKER = 2
-"""Jobs kept in flight per worker, so that none waits for the main process to hand out the next."""
+JOBS_PER_WORKER = 8
+"""Jobs kept in flight per worker: while the main process waits for a long episode (one that runs
+to the step limit takes a thousand decisions or more), the other workers go on with later jobs."""
 
 
 def student_episodes(
@@ -70,7 +71,16 @@ def student_episodes(
             submit()
             yield from done
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        _stop(pool)
+
+
+def _stop(pool: ProcessPoolExecutor) -> None:
+    """Shut the pool down without waiting for its running jobs: an episode that runs to the step
+    limit takes a thousand decisions or more, and the round needs none of the jobs still out."""
+    processes = getattr(pool, "_processes", None) or {}  # the executor's own; Python 3.14 has terminate_workers()
+    for process in list(processes.values()):
+        process.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _play_jobs(
