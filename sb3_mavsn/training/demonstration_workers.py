@@ -8,9 +8,10 @@ else from it). So the episodes can be played anywhere and put back in order: wor
 one torch thread each, :func:`~sb3_mavsn.processes.one_torch_thread`) get the student as one of
 our policy files (:func:`~sb3_mavsn.safe_load.policy_file_bytes`, no pickle of the model) and
 jobs of :data:`EPISODES_PER_JOB` episodes; the main process takes the results in episode order
-and stops the pool once it has enough decisions. A trained policy's forward pass runs on one
-torch thread in every process (:class:`~sb3_mavsn.controllers.PolicyController`), so a worker
-draws the actions the main process would.
+and, once it has enough decisions, sets an event at which the jobs still running give up. A
+trained policy's forward pass runs on one torch thread in every process
+(:class:`~sb3_mavsn.controllers.PolicyController`), so a worker draws the actions the main
+process would.
 """
 
 from __future__ import annotations
@@ -53,7 +54,9 @@ def student_episodes(
     ``student`` (an SB3 model) on ``workers`` processes; close the iterator to stop them."""
     policy = policy_file_bytes(student)
     settings = tuple(sorted(options.items()))
-    pool = ProcessPoolExecutor(workers, mp_context=multiprocessing.get_context("spawn"), initializer=one_torch_thread)
+    context = multiprocessing.get_context("spawn")
+    stop = context.Event()
+    pool = ProcessPoolExecutor(workers, mp_context=context, initializer=_start_worker, initargs=(stop,))
     pending: deque[Future[list[Trajectories]]] = deque()
     first = 0
 
@@ -70,17 +73,24 @@ def student_episodes(
             done = pending.popleft().result()  # a worker that dies raises BrokenProcessPool here
             submit()
             yield from done
-    finally:
-        _stop(pool)
+    finally:  # running jobs give up at their next step: one to the step limit takes 1,000+ decisions
+        stop.set()
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
-def _stop(pool: ProcessPoolExecutor) -> None:
-    """Shut the pool down without waiting for its running jobs: an episode that runs to the step
-    limit takes a thousand decisions or more, and the round needs none of the jobs still out."""
-    processes = getattr(pool, "_processes", None) or {}  # the executor's own; Python 3.14 has terminate_workers()
-    for process in list(processes.values()):
-        process.terminate()
-    pool.shutdown(wait=True, cancel_futures=True)
+class _RoundOverError(Exception):
+    """Raised in a worker's episode once the round has its decisions."""
+
+
+_STOP: Any = None
+"""A worker's stop event (set by :func:`student_episodes` when it needs no more episodes)."""
+
+
+def _start_worker(stop: Any) -> None:
+    """Worker start: one torch thread, and the round's stop event."""
+    global _STOP
+    one_torch_thread()
+    _STOP = stop
 
 
 def _play_jobs(
@@ -96,12 +106,17 @@ def _play_jobs(
     names = list(env.possible_agents)
 
     def students(observations: dict[str, dict[str, np.ndarray]], _: dict[str, int]) -> dict[str, int]:
+        if _STOP is not None and _STOP.is_set():
+            raise _RoundOverError
         return {name: actor.act(a, observations[name]) for a, name in enumerate(names)}
 
     played = []
-    for episode, task_index in jobs:
-        actor.reset(seed + episode)
-        played.append(play_episode(env, seed + episode, task_index, students))
+    try:
+        for episode, task_index in jobs:
+            actor.reset(seed + episode)
+            played.append(play_episode(env, seed + episode, task_index, students))
+    except _RoundOverError:  # nobody reads this job any more
+        return []
     return played
 
 
