@@ -15,6 +15,7 @@ A controller maps one agent's observation to an action; ``reset`` starts a new e
 from __future__ import annotations
 
 import os
+import weakref
 from typing import Any, Protocol
 
 import numpy as np
@@ -145,20 +146,11 @@ def action_probabilities(policy: Any, observation: dict[str, np.ndarray]) -> np.
     and distribution object, about a fifth of a batch-1 forward; any other policy takes SB3's path.
     """
     import torch
-    from stable_baselines3.common.distributions import CategoricalDistribution
-    from stable_baselines3.common.policies import ActorCriticPolicy
-    from stable_baselines3.common.preprocessing import is_image_space, preprocess_obs
+    from stable_baselines3.common.preprocessing import preprocess_obs
 
     spaces = getattr(policy.observation_space, "spaces", None)
-    lean = (
-        isinstance(policy, ActorCriticPolicy)
-        and isinstance(policy.action_dist, CategoricalDistribution)
-        and spaces is not None
-        and set(observation) == set(spaces)
-        and not any(is_image_space(space) for space in spaces.values())
-    )
     with torch.no_grad():
-        if not lean:
+        if not (_fits_lean_forward(policy) and set(observation) == set(spaces)):
             tensor, _ = policy.obs_to_tensor(observation)
             return policy.get_distribution(tensor).distribution.probs[0].double().numpy()
         tensors = {key: torch.as_tensor(np.asarray(v)).reshape(1, *spaces[key].shape) for key, v in observation.items()}
@@ -167,6 +159,28 @@ def action_probabilities(policy: Any, observation: dict[str, np.ndarray]) -> np.
         logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
         logits = logits - logits.logsumexp(dim=-1, keepdim=True)  # what torch's Categorical(logits=...) keeps
         return torch.softmax(logits, dim=-1)[0].double().numpy()
+
+
+_LEAN_FORWARD: weakref.WeakKeyDictionary[Any, bool] = weakref.WeakKeyDictionary()
+"""Per policy, whether :func:`action_probabilities` may skip SB3's path (decided once, not per act)."""
+
+
+def _fits_lean_forward(policy: Any) -> bool:
+    """Whether ``policy`` is an actor-critic policy with a categorical distribution and a Dict
+    observation space without image sub-spaces."""
+    if policy not in _LEAN_FORWARD:
+        from stable_baselines3.common.distributions import CategoricalDistribution
+        from stable_baselines3.common.policies import ActorCriticPolicy
+        from stable_baselines3.common.preprocessing import is_image_space
+
+        spaces = getattr(policy.observation_space, "spaces", None)
+        _LEAN_FORWARD[policy] = (
+            isinstance(policy, ActorCriticPolicy)
+            and isinstance(policy.action_dist, CategoricalDistribution)
+            and spaces is not None
+            and not any(is_image_space(space) for space in spaces.values())
+        )
+    return _LEAN_FORWARD[policy]
 
 
 CONTROLLERS: dict[str, Any] = {"random": RandomController, "frontier": FrontierController}

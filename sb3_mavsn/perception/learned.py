@@ -101,15 +101,9 @@ class LearnedSegmenter(Segmenter):
             raise ValueError(f"rgb has shape {rgb.shape} and dtype {rgb.dtype}; expected (N, H, W, 3) uint8, N >= 1")
         if depth.shape != rgb.shape[:3] or not np.issubdtype(depth.dtype, np.floating):
             raise ValueError(f"depth has shape {depth.shape} and dtype {depth.dtype}; expected {rgb.shape[:3]} float")
-        horizons = np.asarray(horizons, dtype=np.float64)
-        if horizons.shape != rgb.shape[:1] or not np.all(np.isfinite(horizons)):
-            raise ValueError(f"horizons has shape {horizons.shape}; expected ({rgb.shape[0]},) finite degrees")
+        horizons = _per_frame(horizons, len(rgb), "horizons", "degrees")
         if camera_heights is not None:
-            camera_heights = np.asarray(camera_heights, dtype=np.float64)
-            if camera_heights.shape != rgb.shape[:1] or not np.all(np.isfinite(camera_heights)):
-                raise ValueError(
-                    f"camera_heights has shape {camera_heights.shape}; expected ({rgb.shape[0]},) finite metres"
-                )
+            camera_heights = _per_frame(camera_heights, len(rgb), "camera_heights", "metres")
         return self.net.predict(rgb, depth, horizons, camera_heights)
 
     def _camera_heights(self, views: Sequence[View]) -> np.ndarray | None:
@@ -119,9 +113,7 @@ class LearnedSegmenter(Segmenter):
         """
         if not self.net.config.floor:
             return None
-        if any(v.camera_height is None for v in views):
-            raise ValueError("a view has no camera height (View.camera_height is None); this segmenter needs it")
-        return np.array([v.camera_height for v in views], dtype=np.float64)
+        return _view_values(views, "camera_height", "camera height", "this segmenter")
 
 
 def _horizons(views: Sequence[View]) -> np.ndarray:
@@ -129,9 +121,28 @@ def _horizons(views: Sequence[View]) -> np.ndarray:
 
     :raises ValueError: if a view carries none (the shipped network reads heights along the world's vertical).
     """
-    if any(v.horizon is None for v in views):
-        raise ValueError("a view has no camera horizon (View.horizon is None); the learned segmenter needs it")
-    return np.array([v.horizon for v in views], dtype=np.float64)
+    return _view_values(views, "horizon", "camera horizon", "the learned segmenter")
+
+
+def _view_values(views: Sequence[View], field: str, what: str, reader: str) -> np.ndarray:
+    """``(N,)`` float64: every view's ``field``.
+
+    :raises ValueError: if a view carries none (``what``, which ``reader`` needs).
+    """
+    if any(getattr(v, field) is None for v in views):
+        raise ValueError(f"a view has no {what} (View.{field} is None); {reader} needs it")
+    return np.array([getattr(v, field) for v in views], dtype=np.float64)
+
+
+def _per_frame(values: object, frames: int, name: str, unit: str) -> np.ndarray:
+    """``values`` as ``(frames,)`` finite float64.
+
+    :raises ValueError: naming ``name`` for another shape or a non-finite value.
+    """
+    array = np.asarray(values, dtype=np.float64)
+    if array.shape != (frames,) or not np.all(np.isfinite(array)):
+        raise ValueError(f"{name} has shape {array.shape}; expected ({frames},) finite {unit}")
+    return array
 
 
 @cache
