@@ -1,14 +1,16 @@
 """``python -m sb3_mavsn.perception {train,eval}``: train the learned segmenter, or score it.
 
-- ``train [--frames N --epochs E --out PATH --seed S --scenes train|generated]`` renders N
+- ``train [--frames N --epochs E --out PATH --seed S --scenes train|generated --extents]`` renders N
   frames in the TRAINING scenes of both families, or in generated scenes outside every train
   and test scene (a quarter of them with other agents in view), reduces them to region
   graphs, trains the network from scratch with a progress bar, and writes the weights
   atomically (a plain dict of tensors and metadata that loads with
   ``torch.load(weights_only=True)``).
-- ``eval [--weights PATH --frames N]`` prints per-class IoU and mIoU on N frames of each
-  family's TEST scenes (a quarter of them with other agents in view), beside the
-  nearest-colour baseline's mIoU on test frames of the same scenes without other agents.
+- ``eval [--weights PATH --frames N --seed S --held-out]`` prints per-class IoU and mIoU on N
+  frames of each family's TEST scenes (a quarter of them with other agents in view), beside
+  the nearest-colour baseline's mIoU on test frames of the same scenes without other agents;
+  with ``--held-out``, on frames of generated scenes that no training reaches instead (the
+  set to choose between candidate weights on).
 """
 
 from __future__ import annotations
@@ -27,7 +29,14 @@ from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, save_weights
 from sb3_mavsn.perception.scores import iou_per_class, mean_iou
-from sb3_mavsn.perception.training import AGENTS_IN_VIEW, gather_graphs, test_confusion, train_regionnet
+from sb3_mavsn.perception.training import (
+    AGENTS_IN_VIEW,
+    HELD_OUT_SCENES,
+    TEST_FRAMES,
+    gather_graphs,
+    test_confusion,
+    train_regionnet,
+)
 from sb3_mavsn.scenes.families import FAMILIES, GENERATED
 from sb3_mavsn.world.labels import CATALOG_DIGEST, LABEL_NAMES, NUM_LABELS
 
@@ -66,7 +75,9 @@ def _train(args: argparse.Namespace) -> int:
         floor=args.floor,
     )
     render_s = time.perf_counter() - start
-    config = NetConfig(NUM_LABELS, hidden=args.hidden, rounds=args.rounds, upright=args.upright, floor=args.floor)
+    config = NetConfig(
+        NUM_LABELS, args.hidden, args.rounds, upright=args.upright, floor=args.floor, extents=args.extents
+    )
     net, summary = train_regionnet(data, config, args.epochs, args.batch_frames, args.lr, args.seed, progress=True)
     meta: dict[str, object] = {
         **summary,
@@ -91,10 +102,15 @@ def _eval(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     ious, summary = {}, []
     for family in sorted(FAMILIES):
-        matrix = test_confusion(segmenter.segment_arrays, family, args.frames, 1, args.agents_in_view)
+        matrix = test_confusion(
+            segmenter.segment_arrays, family, args.frames, args.seed, args.agents_in_view, args.held_out
+        )
         ious[family] = np.where(matrix.sum(axis=1) > 0, iou_per_class(matrix), np.nan)
-        baseline = nearest_colour_miou(family, test_frames=args.frames) if args.baseline else float("nan")
-        summary.append(f"{family}: mIoU {mean_iou(matrix):.3f} (nearest colour {baseline:.3f}), {args.frames} frames")
+        line = f"{family}: mIoU {mean_iou(matrix):.3f}"
+        if args.baseline and not args.held_out:
+            line += f" (nearest colour {nearest_colour_miou(family, test_frames=args.frames):.3f})"
+        where = f"held-out generated scenes from {HELD_OUT_SCENES}" if args.held_out else "test scenes"
+        summary.append(f"{line}, {args.frames} frames of {where}, seed {args.seed}")
     families = sorted(FAMILIES)
     print(f"{'label':<16}" + "".join(f"{f:>12}" for f in families))
     for k in range(NUM_LABELS):
@@ -135,12 +151,23 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="heights above the floor (the camera's height added), not above the camera",
     )
+    train.add_argument(
+        "--extents",
+        action="store_true",
+        help="the network also reads each region's exact lateral and forward extents and its occluded boundary share",
+    )
     train.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
     train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")
     ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
-    ev.add_argument("--frames", type=_positive, default=150, help="test frames per family")
+    ev.add_argument("--frames", type=_positive, default=TEST_FRAMES, help="test frames per family")
+    ev.add_argument("--seed", type=int, default=1, help="frame seed")
+    ev.add_argument(
+        "--held-out",
+        action="store_true",
+        help=f"frames of generated scenes {HELD_OUT_SCENES} and on (no training reaches them), for choosing weights",
+    )
     ev.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
     ev.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     ev.add_argument("--no-baseline", dest="baseline", action="store_false", help="skip the nearest-colour figure")

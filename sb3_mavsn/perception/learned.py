@@ -177,12 +177,14 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
     return 1000.0 * float(np.median(times))
 
 
-def learned_miou(family: str, frames: int = 150, seed: int = 1, weights: str | Path | None = None) -> float:
+def learned_miou(family: str, frames: int | None = None, seed: int = 1, weights: str | Path | None = None) -> float:
     """mIoU of the learned segmenter on ``frames`` frames of ``family``'s TEST scenes, a quarter of
-    them with other agents in view (:data:`~sb3_mavsn.perception.training.AGENTS_IN_VIEW`).
+    them with other agents in view (:data:`~sb3_mavsn.perception.training.AGENTS_IN_VIEW`);
+    ``frames`` defaults to :data:`~sb3_mavsn.perception.training.TEST_FRAMES`.
 
     :raises ValueError: for an unknown family or bad weights.
     """
-    from sb3_mavsn.perception.training import test_confusion
+    from sb3_mavsn.perception.training import TEST_FRAMES, test_confusion
 
-    return mean_iou(test_confusion(LearnedSegmenter.from_file(weights).segment_arrays, family, frames, seed=seed))
+    count = TEST_FRAMES if frames is None else frames
+    return mean_iou(test_confusion(LearnedSegmenter.from_file(weights).segment_arrays, family, count, seed=seed))

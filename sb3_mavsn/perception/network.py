@@ -36,8 +36,12 @@ from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.weights_io import load_payload
 from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 
-NUM_FEATURES = 30
+NUM_FEATURES = 33
 """Descriptors per region (see :func:`region_graph`)."""
+BASE_FEATURES = 30
+"""The descriptors a network without :attr:`NetConfig.extents` reads: the first 30."""
+OCCLUSION_STEP = 0.05
+"""Depth step (metres) across a region boundary above which the nearer side occludes the farther."""
 HEIGHT_FEATURES = slice(24, 27)
 """The descriptors that are heights: a region's mean, lowest and highest point (see :func:`region_graph`)."""
 NUM_RELATIONS = 3
@@ -70,6 +74,10 @@ class NetConfig:
         which every agent knows, added), so that one network reads the same heights behind
         the rooms' 1.5 m and the apartments' 0.9 m cameras. Needs ``upright``; weights written
         before this option load with ``False``.
+    :param extents: the network reads all :data:`NUM_FEATURES` descriptors, the last three
+        being the region's exact extents along the camera's lateral and (level) forward axes
+        and the share of its boundary where a nearer region occludes it; without it the first
+        :data:`BASE_FEATURES`. Weights written before this option load with ``False``.
     """
 
     num_labels: int
@@ -77,6 +85,12 @@ class NetConfig:
     rounds: int = 2
     upright: bool = False
     floor: bool = False
+    extents: bool = False
+
+    @property
+    def num_features(self) -> int:
+        """Descriptors the network reads: the first ``num_features`` of :func:`region_graph`'s."""
+        return NUM_FEATURES if self.extents else BASE_FEATURES
 
     def to_dict(self) -> dict[str, object]:
         """Plain-type form for the weights file."""
@@ -95,6 +109,7 @@ class NetConfig:
                 int(data["rounds"]),  # type: ignore[call-overload]
                 bool(data.get("upright", False)),
                 bool(data.get("floor", False)),
+                bool(data.get("extents", False)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"architecture metadata is malformed: {exc!r}") from None
@@ -130,22 +145,22 @@ class RegionNet(nn.Module):
     def __init__(self, config: NetConfig) -> None:
         super().__init__()
         self.config = config
-        h = config.hidden
-        self.register_buffer("feature_mean", torch.zeros(NUM_FEATURES))
-        self.register_buffer("feature_std", torch.ones(NUM_FEATURES))
-        self.embed = nn.Sequential(nn.Linear(NUM_FEATURES, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
+        h, f = config.hidden, config.num_features
+        self.register_buffer("feature_mean", torch.zeros(f))
+        self.register_buffer("feature_std", torch.ones(f))
+        self.embed = nn.Sequential(nn.Linear(f, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
         self.mix = nn.ModuleList(nn.Linear((1 + NUM_RELATIONS) * h, h) for _ in range(config.rounds))
         self.classifier = nn.Linear(h, config.num_labels)
 
     def set_normalisation(self, features: np.ndarray) -> None:
         """Standardise inputs with the mean and spread of training ``features`` ``(R, NUM_FEATURES)``."""
-        x = torch.as_tensor(features, dtype=torch.float32)
+        x = torch.as_tensor(features[:, : self.config.num_features], dtype=torch.float32)
         self.feature_mean.copy_(x.mean(dim=0))
         self.feature_std.copy_(x.std(dim=0).clamp_min(1e-4))
 
     def forward(self, features: torch.Tensor, edges: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
         """Logits ``(R, num_labels)`` for :class:`RegionGraph` arrays as tensors."""
-        e = self.embed((features - self.feature_mean) / self.feature_std)
+        e = self.embed((features[:, : self.config.num_features] - self.feature_mean) / self.feature_std)
         src, dst = edges[:, 0], edges[:, 1]
         r, h = e.shape
         for layer in self.mix:
@@ -195,7 +210,12 @@ def region_graph(
     height above the camera (``-row offset / f * d`` along the image's vertical, or along the
     world's vertical from ``horizons`` ``(N,)`` in degrees; above the floor when the
     ``camera_heights`` ``(N,)`` in metres are given) and the log of its extent; mean
-    brightness step between horizontal and between vertical neighbours (texture).
+    brightness step between horizontal and between vertical neighbours (texture); then
+    (read by :attr:`NetConfig.extents` networks) the log of the region's lateral extent
+    ``max - min`` of ``(column offset / f) d`` plus one pixel's footprint ``mean d / f``, the
+    log of its extent along the level forward axis (plus 1 cm), and the share of its
+    boundary pixel pairs where the neighbour is nearer by more than :data:`OCCLUSION_STEP`
+    (occluded, so its sizes are lower bounds).
     """
     rgb = np.ascontiguousarray(rgb, dtype=np.uint8)
     depth = np.ascontiguousarray(depth, dtype=np.float32)
@@ -353,12 +373,15 @@ def _describe(
     h, w = depth.shape
     acc = np.zeros((count, 16))
     n = np.zeros(count)
-    lo = np.full((count, 4), np.inf)  # row, column, depth, camera height
-    hi = np.full((count, 5), -np.inf)  # the same, then brightness
+    lo = np.full((count, 6), np.inf)  # row, column, depth, camera height, lateral, forward
+    hi = np.full((count, 7), -np.inf)  # the same, then brightness
+    boundary = np.zeros(count)  # boundary pixel pairs
+    occluded = np.zeros(count)  # those where the neighbour is nearer
     pairs = np.empty((4 * h * w, 3), dtype=np.int64)
     n_pairs = 0
     for y in range(h):
         row_height = -(y + 0.5 - h / 2) / focal * cos_tilt - sin_tilt  # a row's height per metre of depth
+        row_forward = cos_tilt - (y + 0.5 - h / 2) / focal * sin_tilt  # its level forward distance per metre
         for x in range(w):
             r = regions[y, x]
             d = np.float64(depth[y, x])
@@ -369,7 +392,11 @@ def _describe(
             lo[r, 1], hi[r, 1] = min(lo[r, 1], x), max(hi[r, 1], x)
             lo[r, 2], hi[r, 2] = min(lo[r, 2], d), max(hi[r, 2], d)
             lo[r, 3], hi[r, 3] = min(lo[r, 3], yc), max(hi[r, 3], yc)
-            hi[r, 4] = max(hi[r, 4], terms[y, x, 3])
+            hi[r, 6] = max(hi[r, 6], terms[y, x, 3])
+            xl = (x + 0.5 - w / 2) / focal * d
+            fw = row_forward * d
+            lo[r, 4], hi[r, 4] = min(lo[r, 4], xl), max(hi[r, 4], xl)
+            lo[r, 5], hi[r, 5] = min(lo[r, 5], fw), max(hi[r, 5], fw)
             acc[r, 0] += d
             acc[r, 1] += (d / focal) ** 2
             for c in range(3):
@@ -388,6 +415,7 @@ def _describe(
                     pairs[n_pairs] = (r, s, 0)
                     pairs[n_pairs + 1] = (s, r, 0)
                     n_pairs += 2
+                    _count_occlusion(d, np.float64(depth[y, x + 1]), r, s, boundary, occluded)
             if y + 1 < h:
                 s = regions[y + 1, x]
                 if s == r:
@@ -397,6 +425,7 @@ def _describe(
                     pairs[n_pairs] = (r, s, 1)  # s lies below r
                     pairs[n_pairs + 1] = (s, r, 2)  # r lies above s
                     n_pairs += 2
+                    _count_occlusion(d, np.float64(depth[y + 1, x]), r, s, boundary, occluded)
     out = np.zeros((count, NUM_FEATURES), dtype=np.float32)
     for r in range(count):
         m = n[r]
@@ -412,7 +441,7 @@ def _describe(
             out[r, 7 + c] = acc[r, 2 + c] / m
         out[r, 13] = mb
         out[r, 14] = math.sqrt(max(acc[r, 9] / m - mb * mb, 0.0))
-        out[r, 15] = hi[r, 4]
+        out[r, 15] = hi[r, 6]
         out[r, 16], out[r, 17] = lo[r, 0] / h, hi[r, 0] / h
         out[r, 18] = min(lo[r, 1], w - 1 - hi[r, 1]) / w
         out[r, 19] = bw / w
@@ -424,7 +453,24 @@ def _describe(
         out[r, 27] = acc[r, 12] / max(acc[r, 13], 1.0)
         out[r, 28] = acc[r, 14] / max(acc[r, 15], 1.0)
         out[r, 29] = math.log(hi[r, 3] - lo[r, 3] + 0.01)
+        out[r, 30] = math.log(hi[r, 4] - lo[r, 4] + md / focal)
+        out[r, 31] = math.log(hi[r, 5] - lo[r, 5] + 0.01)
+        out[r, 32] = occluded[r] / max(boundary[r], 1.0)
     return out, pairs[:n_pairs]
+
+
+@numba.njit(cache=True, nogil=True)
+def _count_occlusion(
+    d1: float, d2: float, r: int, s: int, boundary: np.ndarray, occluded: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """One boundary pixel pair of regions ``r`` (depth ``d1``) and ``s`` (``d2``): both count it,
+    and the farther one counts it as occluded when the step exceeds :data:`OCCLUSION_STEP`."""
+    boundary[r] += 1
+    boundary[s] += 1
+    if d2 < d1 - OCCLUSION_STEP:
+        occluded[r] += 1
+    elif d1 < d2 - OCCLUSION_STEP:
+        occluded[s] += 1
 
 
 WEIGHTS_FORMAT = "sb3_mavsn.regionnet/1"

@@ -37,6 +37,15 @@ GENERATED_SCENES_PER_CHUNK = 64
 """Scenes of the ``"generated"`` pool rendered in one pass before their frames are reduced to regions."""
 AGENTS_IN_VIEW = 0.25
 """Share of training and test frames that show other agents (the ``Agent`` label)."""
+HELD_OUT_SCENES = 100_000
+"""First scene of the ``"generated"`` pool that no training run reaches (training draws its
+scenes from 0 on, :data:`~sb3_mavsn.perception.frames.GENERATED_FRAMES_PER_SCENE` frames
+each): frames of scenes from here on choose between candidate weights, so that the test
+scenes are not used to choose."""
+TEST_FRAMES = 3000
+"""Test frames per family of the scoring protocol. Small classes cover only a few pixels of a
+frame, so fewer frames give a noisy mIoU: at 150 frames its spread over frame seeds was 0.02
+(rooms, ``learned-v2``), at 3,000 about 0.005 (docs/perception.md)."""
 
 
 @dataclass(frozen=True)
@@ -99,10 +108,17 @@ def gather_graphs(
     :class:`~sb3_mavsn.perception.network.NetConfig`).
 
     :param split: ``"train"`` or ``"generated"`` (``"test"`` works too, for scoring).
-    :raises ValueError: if ``count`` is below the number of families, or for a bad split.
+    :raises ValueError: if ``count`` is below the number of families, reaches the held-out
+        generated scenes (:data:`HELD_OUT_SCENES`), or for a bad split.
     """
     if count < len(FAMILIES):
         raise ValueError(f"frames is {count!r}; expected at least {len(FAMILIES)} (one per family)")
+    most = len(FAMILIES) * GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES
+    if split == GENERATED and count > most:
+        raise ValueError(
+            f"frames is {count!r}; expected at most {most} from generated scenes, which would reach the "
+            f"held-out scenes from {HELD_OUT_SCENES} on"
+        )
     parts: list[tuple[np.ndarray, ...]] = []
     bar = tqdm(total=count, desc="render frames", unit="frame", disable=not progress)
     for k, family in enumerate(sorted(FAMILIES)):
@@ -243,14 +259,20 @@ def train_regionnet(
 def test_confusion(
     segment: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray],
     family: str,
-    frames: int,
+    frames: int = TEST_FRAMES,
     seed: int = 1,
     agents_in_view: float = AGENTS_IN_VIEW,
+    held_out: bool = False,
 ) -> np.ndarray:
     """Confusion matrix of ``segment(rgb, depth, horizons, camera_heights) -> labels`` on
     ``frames`` frames of ``family``'s TEST scenes, ``agents_in_view`` of them with other agents
-    in view."""
-    test = sample_frames(family, "test", frames, seed=seed, agents_in_view=agents_in_view)
+    in view; with ``held_out``, frames of generated scenes from :data:`HELD_OUT_SCENES` on instead."""
+    if held_out:
+        test = sample_frames(
+            family, GENERATED, frames, seed, agents_in_view=agents_in_view, first_scene=HELD_OUT_SCENES
+        )
+    else:
+        test = sample_frames(family, "test", frames, seed=seed, agents_in_view=agents_in_view)
     chunks = [slice(i, i + 32) for i in range(0, frames, 32)]
     heights = test.camera_heights
     predicted = np.concatenate([segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in chunks])
