@@ -73,6 +73,7 @@ def _train(args: argparse.Namespace) -> int:
         agents_in_view=args.agents_in_view,
         upright=args.upright,
         floor=args.floor,
+        extents=args.extents,
     )
     render_s = time.perf_counter() - start
     config = NetConfig(

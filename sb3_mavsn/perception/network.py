@@ -37,9 +37,9 @@ from sb3_mavsn.weights_io import load_payload
 from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 
 NUM_FEATURES = 33
-"""Descriptors per region (see :func:`region_graph`)."""
+"""Descriptors per region with extents (see :func:`region_graph`)."""
 BASE_FEATURES = 30
-"""The descriptors a network without :attr:`NetConfig.extents` reads: the first 30."""
+"""Descriptors per region without extents: the first 30 (:attr:`NetConfig.extents`)."""
 OCCLUSION_STEP = 0.05
 """Depth step (metres) across a region boundary above which the nearer side occludes the farther."""
 HEIGHT_FEATURES = slice(24, 27)
@@ -74,10 +74,11 @@ class NetConfig:
         which every agent knows, added), so that one network reads the same heights behind
         the rooms' 1.5 m and the apartments' 0.9 m cameras. Needs ``upright``; weights written
         before this option load with ``False``.
-    :param extents: the network reads all :data:`NUM_FEATURES` descriptors, the last three
-        being the region's exact extents along the camera's lateral and (level) forward axes
-        and the share of its boundary where a nearer region occludes it; without it the first
-        :data:`BASE_FEATURES`. Weights written before this option load with ``False``.
+    :param extents: the network reads :data:`NUM_FEATURES` descriptors, the last three being
+        the region's exact extents along the camera's lateral and (level) forward axes and the
+        share of its boundary where a nearer region occludes it; without it the first
+        :data:`BASE_FEATURES` (and :func:`region_graph` does not compute the others). Weights
+        written before this option load with ``False``.
     """
 
     num_labels: int
@@ -89,7 +90,7 @@ class NetConfig:
 
     @property
     def num_features(self) -> int:
-        """Descriptors the network reads: the first ``num_features`` of :func:`region_graph`'s."""
+        """Descriptors per region the network reads."""
         return NUM_FEATURES if self.extents else BASE_FEATURES
 
     def to_dict(self) -> dict[str, object]:
@@ -153,14 +154,14 @@ class RegionNet(nn.Module):
         self.classifier = nn.Linear(h, config.num_labels)
 
     def set_normalisation(self, features: np.ndarray) -> None:
-        """Standardise inputs with the mean and spread of training ``features`` ``(R, NUM_FEATURES)``."""
-        x = torch.as_tensor(features[:, : self.config.num_features], dtype=torch.float32)
+        """Standardise inputs with the mean and spread of training ``features`` ``(R, num_features)``."""
+        x = torch.as_tensor(features, dtype=torch.float32)
         self.feature_mean.copy_(x.mean(dim=0))
         self.feature_std.copy_(x.std(dim=0).clamp_min(1e-4))
 
     def forward(self, features: torch.Tensor, edges: torch.Tensor, weights: torch.Tensor) -> torch.Tensor:
         """Logits ``(R, num_labels)`` for :class:`RegionGraph` arrays as tensors."""
-        e = self.embed((features[:, : self.config.num_features] - self.feature_mean) / self.feature_std)
+        e = self.embed((features - self.feature_mean) / self.feature_std)
         src, dst = edges[:, 0], edges[:, 1]
         r, h = e.shape
         for layer in self.mix:
@@ -189,7 +190,11 @@ class RegionNet(nn.Module):
         if self.config.floor and camera_heights is None:
             raise ValueError("this segmenter reads heights above the floor; pass the camera heights")
         graph = region_graph(
-            rgb, depth, horizons if self.config.upright else None, camera_heights if self.config.floor else None
+            rgb,
+            depth,
+            horizons if self.config.upright else None,
+            camera_heights if self.config.floor else None,
+            self.config.extents,
         )
         logits = self(torch.from_numpy(graph.features), torch.from_numpy(graph.edges), torch.from_numpy(graph.weights))
         labels = logits.argmax(dim=1).to(torch.int16).numpy()
@@ -197,7 +202,11 @@ class RegionNet(nn.Module):
 
 
 def region_graph(
-    rgb: np.ndarray, depth: np.ndarray, horizons: np.ndarray | None = None, camera_heights: np.ndarray | None = None
+    rgb: np.ndarray,
+    depth: np.ndarray,
+    horizons: np.ndarray | None = None,
+    camera_heights: np.ndarray | None = None,
+    extents: bool = False,
 ) -> RegionGraph:
     """Regions, descriptors and adjacency of a batch of frames.
 
@@ -210,8 +219,8 @@ def region_graph(
     height above the camera (``-row offset / f * d`` along the image's vertical, or along the
     world's vertical from ``horizons`` ``(N,)`` in degrees; above the floor when the
     ``camera_heights`` ``(N,)`` in metres are given) and the log of its extent; mean
-    brightness step between horizontal and between vertical neighbours (texture); then
-    (read by :attr:`NetConfig.extents` networks) the log of the region's lateral extent
+    brightness step between horizontal and between vertical neighbours (texture); then,
+    with ``extents`` (:data:`NUM_FEATURES` in all), the log of the region's lateral extent
     ``max - min`` of ``(column offset / f) d`` plus one pixel's footprint ``mean d / f``, the
     log of its extent along the level forward axis (plus 1 cm), and the share of its
     boundary pixel pairs where the neighbour is nearer by more than :data:`OCCLUSION_STEP`
@@ -229,7 +238,9 @@ def region_graph(
     for k in range(n):
         terms = _pixel_terms(rgb[k], _LOG1P, _BY_SUM)
         count = _find_regions(terms, depth[k], regions[k])
-        f, pairs = _describe(rgb[k], terms, depth[k], regions[k], count, focal, math.sin(tilt[k]), math.cos(tilt[k]))
+        f, pairs = _describe(
+            rgb[k], terms, depth[k], regions[k], count, focal, math.sin(tilt[k]), math.cos(tilt[k]), extents
+        )
         if lift is not None:
             f[:, HEIGHT_FEATURES] += lift[k]
         e, wt = _adjacency(pairs, count)
@@ -367,9 +378,11 @@ def _describe(
     focal: float,
     sin_tilt: float,
     cos_tilt: float,
+    extents: bool,
 ) -> tuple[np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """Region descriptors ``(count, NUM_FEATURES)`` and boundary pairs ``(P, 3)`` (region, neighbour, relation);
-    ``sin_tilt``, ``cos_tilt`` of the camera horizon (0 and 1: heights along the image's vertical)."""
+    """Region descriptors ``(count, NUM_FEATURES or BASE_FEATURES)`` (with or without ``extents``) and
+    boundary pairs ``(P, 3)`` (region, neighbour, relation); ``sin_tilt``, ``cos_tilt`` of the
+    camera horizon (0 and 1: heights along the image's vertical)."""
     h, w = depth.shape
     acc = np.zeros((count, 16))
     n = np.zeros(count)
@@ -393,10 +406,11 @@ def _describe(
             lo[r, 2], hi[r, 2] = min(lo[r, 2], d), max(hi[r, 2], d)
             lo[r, 3], hi[r, 3] = min(lo[r, 3], yc), max(hi[r, 3], yc)
             hi[r, 6] = max(hi[r, 6], terms[y, x, 3])
-            xl = (x + 0.5 - w / 2) / focal * d
-            fw = row_forward * d
-            lo[r, 4], hi[r, 4] = min(lo[r, 4], xl), max(hi[r, 4], xl)
-            lo[r, 5], hi[r, 5] = min(lo[r, 5], fw), max(hi[r, 5], fw)
+            if extents:
+                xl = (x + 0.5 - w / 2) / focal * d
+                fw = row_forward * d
+                lo[r, 4], hi[r, 4] = min(lo[r, 4], xl), max(hi[r, 4], xl)
+                lo[r, 5], hi[r, 5] = min(lo[r, 5], fw), max(hi[r, 5], fw)
             acc[r, 0] += d
             acc[r, 1] += (d / focal) ** 2
             for c in range(3):
@@ -415,7 +429,8 @@ def _describe(
                     pairs[n_pairs] = (r, s, 0)
                     pairs[n_pairs + 1] = (s, r, 0)
                     n_pairs += 2
-                    _count_occlusion(d, np.float64(depth[y, x + 1]), r, s, boundary, occluded)
+                    if extents:
+                        _count_occlusion(d, np.float64(depth[y, x + 1]), r, s, boundary, occluded)
             if y + 1 < h:
                 s = regions[y + 1, x]
                 if s == r:
@@ -425,8 +440,9 @@ def _describe(
                     pairs[n_pairs] = (r, s, 1)  # s lies below r
                     pairs[n_pairs + 1] = (s, r, 2)  # r lies above s
                     n_pairs += 2
-                    _count_occlusion(d, np.float64(depth[y + 1, x]), r, s, boundary, occluded)
-    out = np.zeros((count, NUM_FEATURES), dtype=np.float32)
+                    if extents:
+                        _count_occlusion(d, np.float64(depth[y + 1, x]), r, s, boundary, occluded)
+    out = np.zeros((count, NUM_FEATURES if extents else BASE_FEATURES), dtype=np.float32)
     for r in range(count):
         m = n[r]
         md = acc[r, 0] / m
@@ -453,9 +469,10 @@ def _describe(
         out[r, 27] = acc[r, 12] / max(acc[r, 13], 1.0)
         out[r, 28] = acc[r, 14] / max(acc[r, 15], 1.0)
         out[r, 29] = math.log(hi[r, 3] - lo[r, 3] + 0.01)
-        out[r, 30] = math.log(hi[r, 4] - lo[r, 4] + md / focal)
-        out[r, 31] = math.log(hi[r, 5] - lo[r, 5] + 0.01)
-        out[r, 32] = occluded[r] / max(boundary[r], 1.0)
+        if extents:
+            out[r, 30] = math.log(hi[r, 4] - lo[r, 4] + md / focal)
+            out[r, 31] = math.log(hi[r, 5] - lo[r, 5] + 0.01)
+            out[r, 32] = occluded[r] / max(boundary[r], 1.0)
     return out, pairs[:n_pairs]
 
 

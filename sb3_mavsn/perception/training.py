@@ -68,6 +68,8 @@ class GraphSet:
     """Whether the height descriptors are along the world's vertical (:class:`NetConfig` ``upright``)."""
     floor: bool = False
     """Whether the height descriptors are above the floor (:class:`NetConfig` ``floor``)."""
+    extents: bool = False
+    """Whether the descriptors include extents and occlusion (:class:`NetConfig` ``extents``)."""
 
     @property
     def num_frames(self) -> int:
@@ -101,11 +103,12 @@ def gather_graphs(
     agents_in_view: float = AGENTS_IN_VIEW,
     upright: bool = False,
     floor: bool = False,
+    extents: bool = False,
 ) -> GraphSet:
     """Region graphs of ``count`` frames of ``split`` scenes, half from each family
     (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
-    heights along the world's vertical and ``floor``: above the floor, see
-    :class:`~sb3_mavsn.perception.network.NetConfig`).
+    heights along the world's vertical, ``floor``: above the floor and ``extents``: the extent
+    and occlusion descriptors, see :class:`~sb3_mavsn.perception.network.NetConfig`).
 
     :param split: ``"train"`` or ``"generated"`` (``"test"`` works too, for scoring).
     :raises ValueError: if ``count`` is below the number of families, reaches the held-out
@@ -133,7 +136,11 @@ def gather_graphs(
             first = start // GENERATED_FRAMES_PER_SCENE
             frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view, first_scene=first)
             graph = region_graph(
-                frames.rgb, frames.depth, frames.horizon if upright else None, frames.camera_heights if floor else None
+                frames.rgb,
+                frames.depth,
+                frames.horizon if upright else None,
+                frames.camera_heights if floor else None,
+                extents,
             )
             votes = np.bincount(
                 graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
@@ -165,6 +172,7 @@ def gather_graphs(
         edge_start=np.concatenate([[0], np.cumsum(edge_counts)]),
         upright=upright,
         floor=floor,
+        extents=extents,
     )
 
 
@@ -202,10 +210,10 @@ def train_regionnet(
     frames (message passing needs a frame's regions together).
 
     :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, or when ``config`` and
-        ``data`` disagree on ``upright`` or ``floor`` (the network would predict from other
-        features than it was trained on).
+        ``data`` disagree on ``upright``, ``floor`` or ``extents`` (the network would predict
+        from other features than it was trained on).
     """
-    for name in ("upright", "floor"):
+    for name in ("upright", "floor", "extents"):
         if getattr(config, name) != getattr(data, name):
             raise ValueError(
                 f"config.{name} is {getattr(config, name)} but the graphs were gathered with "

@@ -12,7 +12,7 @@ from sb3_mavsn.perception.__main__ import main
 from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE
 from sb3_mavsn.perception.learned import LearnedSegmenter
 from sb3_mavsn.perception.network import BASE_FEATURES, NUM_FEATURES, NetConfig, RegionNet, region_graph
-from sb3_mavsn.perception.training import HELD_OUT_SCENES, gather_graphs
+from sb3_mavsn.perception.training import HELD_OUT_SCENES, gather_graphs, train_regionnet
 from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 from sb3_mavsn.world.labels import NUM_LABELS
 
@@ -30,8 +30,10 @@ def _box_in_front_of_a_wall() -> tuple[np.ndarray, np.ndarray]:
 
 def test_a_fronto_parallel_block_has_its_exact_width_no_depth_and_occludes_the_wall() -> None:
     rgb, depth = _box_in_front_of_a_wall()
-    graph = region_graph(rgb, depth, np.zeros(1))
+    graph = region_graph(rgb, depth, np.zeros(1), extents=True)
     assert graph.num_regions == 2 and graph.features.shape[1] == NUM_FEATURES
+    without = region_graph(rgb, depth, np.zeros(1))
+    assert np.array_equal(without.features, graph.features[:, :BASE_FEATURES])
     block = graph.regions[0, 12, 14]
     wall = 1 - block
     lateral, forward, occluded = graph.features[block, BASE_FEATURES:]
@@ -50,30 +52,34 @@ def test_a_receding_floor_has_a_forward_extent_that_a_level_camera_measures_from
     depth = np.repeat(depth[None, :, None], 128, axis=2)
     rgb = np.full((1, 128, 128, 3), (200, 200, 90), dtype=np.uint8)
     rgb[0, 84:] = (90, 90, 200)
-    graph = region_graph(rgb, depth, np.zeros(1))
+    graph = region_graph(rgb, depth, np.zeros(1), extents=True)
     floor = graph.regions[0, 127, 0]
     assert (graph.regions[0, 84:] == floor).all() and graph.num_regions == 2
     expected = math.log(float(depth[0, 84, 0]) - float(depth[0, 127, 0]) + 0.01)
     assert math.isclose(graph.features[floor, BASE_FEATURES + 1], expected, rel_tol=1e-5)
 
 
-def test_only_an_extents_network_reads_the_last_descriptors_and_old_configs_load_without_them() -> None:
+def test_an_extents_network_reads_the_extents_and_old_configs_load_without_them() -> None:
     assert NetConfig.from_dict({"num_labels": NUM_LABELS, "hidden": 8, "rounds": 1}).extents is False
     rgb, depth = _box_in_front_of_a_wall()
-    graph = region_graph(rgb, depth, np.zeros(1))
+    torch.manual_seed(0)
+    net = RegionNet(NetConfig(NUM_LABELS, hidden=8, rounds=1, upright=True, extents=True)).eval()
+    graph = region_graph(rgb, depth, np.zeros(1), extents=True)
+    net.set_normalisation(graph.features)
+    assert net.embed[0].in_features == net.feature_mean.shape[0] == NUM_FEATURES
     edges, weights = torch.from_numpy(graph.edges), torch.from_numpy(graph.weights)
     features = torch.from_numpy(graph.features)
     changed = features.clone()
     changed[:, BASE_FEATURES:] += 3.0
-    torch.manual_seed(0)
-    for extents, reads in ((False, BASE_FEATURES), (True, NUM_FEATURES)):
-        net = RegionNet(NetConfig(NUM_LABELS, hidden=8, rounds=1, extents=extents)).eval()
-        assert net.config.num_features == reads and net.embed[0].in_features == reads
-        net.set_normalisation(graph.features)
-        assert net.feature_mean.shape == (reads,)
-        with torch.no_grad():
-            same = torch.equal(net(features, edges, weights), net(changed, edges, weights))
-        assert same is not extents
+    with torch.no_grad():
+        logits = net(features, edges, weights)
+        assert not torch.equal(logits, net(changed, edges, weights))
+    labels = net.predict(rgb, depth, np.zeros(1))  # predict computes the extents itself
+    assert np.array_equal(labels[0], logits.argmax(dim=1).numpy()[graph.regions[0]])
+    assert RegionNet(NetConfig(NUM_LABELS, hidden=8)).embed[0].in_features == BASE_FEATURES
+    data = gather_graphs(2, "train", seed=0, resolution=32, upright=True)
+    with pytest.raises(ValueError, match="extents"):
+        train_regionnet(data, NetConfig(NUM_LABELS, hidden=8, upright=True, extents=True), epochs=1, progress=False)
 
 
 def test_eval_scores_held_out_generated_scenes_that_training_cannot_reach(tmp_path, capsys) -> None:
