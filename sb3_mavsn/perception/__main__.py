@@ -8,7 +8,8 @@
   ``torch.load(weights_only=True)``).
 - ``eval [--weights PATH --frames N --seed S --held-out]`` prints per-class IoU and mIoU on N
   frames of each family's TEST scenes (a quarter of them with other agents in view), beside
-  the nearest-colour baseline's mIoU on test frames of the same scenes without other agents;
+  the nearest-colour baseline's mIoU (on its own 150 test frames of the same scenes without
+  other agents: it labels pixel by pixel, too slow for more);
   with ``--held-out``, on frames of generated scenes that no training reaches instead (the
   set to choose between candidate weights on).
 """
@@ -109,7 +110,7 @@ def _eval(args: argparse.Namespace) -> int:
         ious[family] = np.where(matrix.sum(axis=1) > 0, iou_per_class(matrix), np.nan)
         line = f"{family}: mIoU {mean_iou(matrix):.3f}"
         if args.baseline and not args.held_out:
-            line += f" (nearest colour {nearest_colour_miou(family, test_frames=args.frames):.3f})"
+            line += f" (nearest colour {nearest_colour_miou(family):.3f} on its own frames)"
         where = f"held-out generated scenes from {HELD_OUT_SCENES}" if args.held_out else "test scenes"
         summary.append(f"{line}, {args.frames} frames of {where}, seed {args.seed}")
     families = sorted(FAMILIES)

@@ -8,9 +8,10 @@
   RGB *and depth* (the agents are RGB-D), where the paper segments RGB alone. Two trained
   networks ship inside the package (:data:`LEARNED_WEIGHTS`, described by
   ``weights/MODEL_CARD.md``): ``"learned"`` (``weights/segmenter.pt``, trained on the families'
-  training scenes; every learned-label result of the README) and ``"learned-v2"``
-  (``weights/segmenter-v2.pt``, trained on generated scenes with heights above the floor:
-  better labels, not yet behind the README's tables).
+  training scenes; every learned-label result of the README), ``"learned-v2"``
+  (``weights/segmenter-v2.pt``, trained on generated scenes with heights above the floor) and
+  ``"learned-v3"`` (``weights/segmenter-v3.pt``, twice the generated frames: the best labels,
+  not yet behind the README's tables).
 
 Both return ``(H, W)`` int16 label ids (:mod:`sb3_mavsn.world.labels`) for one view, and
 ``(N, H, W)`` for a batch. This module imports no torch.
@@ -30,6 +31,7 @@ WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 LEARNED_WEIGHTS: dict[str, Path] = {
     "learned": WEIGHTS_DIR / "segmenter.pt",
     "learned-v2": WEIGHTS_DIR / "segmenter-v2.pt",
+    "learned-v3": WEIGHTS_DIR / "segmenter-v3.pt",
 }
 """The shipped weights file of each learned segmenter name."""
 SEGMENTERS = ("oracle", *LEARNED_WEIGHTS)
