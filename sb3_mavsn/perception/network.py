@@ -10,8 +10,9 @@ much cheaper:
    regions are almost exactly the object instances: labelling each region with its
    ground-truth majority label scores mIoU ~0.98.
 2. **Classification** (:class:`RegionNet`, torch): every region gets
-   :data:`NUM_FEATURES` descriptors (:func:`region_graph`: colour, chromaticity, brightness
-   and texture statistics, metric size from depth, image position, camera-frame height);
+   :data:`BASE_FEATURES` descriptors (:func:`region_graph`: colour, chromaticity, brightness
+   and texture statistics, metric size from depth, image position, camera-frame height), or
+   :data:`NUM_FEATURES` with exact extents and occlusion (:attr:`NetConfig.extents`);
    an MLP embeds them, rounds of message passing mix in the embeddings of adjacent regions
    (all neighbours, the ones below -- what an object stands on -- and the ones above), and a
    linear layer gives per-region logits. Every pixel takes its region's label.

@@ -45,7 +45,7 @@ scenes are not used to choose."""
 TEST_FRAMES = 3000
 """Test frames per family of the scoring protocol. Small classes cover only a few pixels of a
 frame, so fewer frames give a noisy mIoU: at 150 frames its spread over frame seeds was 0.02
-(rooms, ``learned-v2``), at 3,000 about 0.005 (docs/perception.md)."""
+(rooms, ``learned-v2``), at 3,000 about 0.005 (the model card's "Scoring protocol")."""
 
 
 @dataclass(frozen=True)
@@ -275,12 +275,8 @@ def test_confusion(
     """Confusion matrix of ``segment(rgb, depth, horizons, camera_heights) -> labels`` on
     ``frames`` frames of ``family``'s TEST scenes, ``agents_in_view`` of them with other agents
     in view; with ``held_out``, frames of generated scenes from :data:`HELD_OUT_SCENES` on instead."""
-    if held_out:
-        test = sample_frames(
-            family, GENERATED, frames, seed, agents_in_view=agents_in_view, first_scene=HELD_OUT_SCENES
-        )
-    else:
-        test = sample_frames(family, "test", frames, seed=seed, agents_in_view=agents_in_view)
+    split, first = (GENERATED, HELD_OUT_SCENES) if held_out else ("test", 0)
+    test = sample_frames(family, split, frames, seed, agents_in_view=agents_in_view, first_scene=first)
     chunks = [slice(i, i + 32) for i in range(0, frames, 32)]
     heights = test.camera_heights
     predicted = np.concatenate([segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in chunks])
