@@ -49,6 +49,13 @@ def _positive(text: str) -> int:
     return value
 
 
+def _seed(text: str) -> int:
+    value = int(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is not a seed; expected an integer >= 0 (frame seeds)")
+    return value
+
+
 AGENTS_HELP = "share of frames that show other agents (the Agent label)"
 
 
@@ -133,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule)")
     train.add_argument("--hidden", type=_positive, default=256, help="width of the region embeddings")
     train.add_argument("--rounds", type=int, default=2, help="message-passing rounds between adjacent regions")
-    train.add_argument("--seed", type=int, default=0)
+    train.add_argument("--seed", type=_seed, default=0)
     train.add_argument(
         "--scenes",
         choices=("train", GENERATED),
@@ -164,7 +171,7 @@ def main(argv: list[str] | None = None) -> int:
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")
     ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
     ev.add_argument("--frames", type=_positive, default=TEST_FRAMES, help="test frames per family")
-    ev.add_argument("--seed", type=int, default=1, help="frame seed")
+    ev.add_argument("--seed", type=_seed, default=1, help="frame seed")
     ev.add_argument(
         "--held-out",
         action="store_true",

@@ -91,5 +91,9 @@ def test_eval_scores_held_out_generated_scenes_that_training_cannot_reach(tmp_pa
     out = capsys.readouterr().out
     assert f"3 frames of held-out generated scenes from {HELD_OUT_SCENES}, seed 4" in out
     assert "nearest colour" not in out  # the baseline is fitted for the test scenes only
+    for command in ("train", "eval"):
+        with pytest.raises(SystemExit):
+            main([command, "--seed", "-1"])
+        assert "-1 is not a seed" in capsys.readouterr().err
     with pytest.raises(ValueError, match="held-out scenes"):
         gather_graphs(2 * GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES + 1, "generated")
