@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass, fields
 
 from sb3_mavsn.checks import is_int, is_number
+from sb3_mavsn.comm.inbox import RECEIVED_MAPS
 from sb3_mavsn.envs.spaces import PoseCodec, SubgoalGrid
 from sb3_mavsn.perception.segmenters import SEGMENTERS
 from sb3_mavsn.planning.bfs import OBSTACLE_MODELS
@@ -69,6 +70,11 @@ class EnvConfig:
         max-merged), ``"votes"`` (per-voxel label votes over frames, so one wrong frame does not
         flip a voxel) or ``"auto"`` (default): votes with a learned segmentation, max with
         the oracle, whose labels are exact (see :attr:`evidence`).
+    :param received_maps: how a receiver of ``sharing="comm"`` combines the messages it hears
+        (:data:`~sb3_mavsn.comm.inbox.RECEIVED_MAPS`): ``"max"`` (default, the setting of every
+        result in the README) max-merges every message, so a label its sender has since given
+        up stays; ``"latest"`` keeps each sender's latest message, so it fades
+        (docs/perception.md, "Received labels that fade").
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
     :param macro_steps: d, the most primitive steps per sub-goal.
@@ -102,6 +108,7 @@ class EnvConfig:
     segmentation: str = "oracle"
     codec: str = "raw"
     map_evidence: str = "auto"
+    received_maps: str = "max"
     resolution: int = 128
     max_steps: int = 500
     macro_steps: int = 10
@@ -129,6 +136,7 @@ class EnvConfig:
             ("segmentation", SEGMENTATIONS),
             ("codec", CODECS),
             ("map_evidence", MAP_EVIDENCE),
+            ("received_maps", RECEIVED_MAPS),
             ("planner_obstacles", OBSTACLE_MODELS),
         ):
             if getattr(self, name) not in allowed:

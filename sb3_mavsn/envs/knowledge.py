@@ -2,11 +2,14 @@
 
 The agent plans on its *own* map only (what it saw itself), so a decoded message that is
 slightly wrong can never trap it; the policy sees the *fused* map: the element-wise max of
-its current own map and every message received (under central sharing the merged map of all
-agents instead). Messages collect in the *received* max map. An own map with votes evidence
-can lose a class cell when a voxel changes hands, so the fused map is rebuilt from the
-received map and the current own map each decision; an own max map only grows, so there the
-fused map *is* the received map and the own map is merged into it in place (no copy).
+its current own map and the received map (under central sharing the merged map of all
+agents instead). Messages collect in the *received* map: a max over every message, or over
+each sender's latest (``received_maps="latest"``, :class:`~sb3_mavsn.comm.inbox.Inbox`). An own
+map with votes evidence can lose a class cell when a voxel changes hands, and a received map of
+latest messages can lose one too, so then the fused map is rebuilt from the received map and
+the current own map each decision; when both only grow (an own max map, every message
+max-merged) the fused map *is* the received map and the own map is merged into it in place
+(no copy).
 """
 
 from __future__ import annotations
@@ -27,7 +30,7 @@ class AgentKnowledge:
 
     own: SemanticMap
     received: SemanticMap
-    """Max map of every message received this episode."""
+    """Max map of every message received this episode, or of each sender's latest."""
     fused: SemanticMap
     """What the policy sees (:meth:`fuse`); the ``received`` object itself when ``own`` is a max map."""
     keys: KeyObjectMapper
@@ -49,11 +52,18 @@ class AgentKnowledge:
 
     @classmethod
     def new(
-        cls, frame: MapFrame, targets: tuple[str, ...], related: tuple[str, ...], evidence: str = "max"
+        cls,
+        frame: MapFrame,
+        targets: tuple[str, ...],
+        related: tuple[str, ...],
+        evidence: str = "max",
+        received_maps: str = "max",
     ) -> AgentKnowledge:
-        """Fresh knowledge with an own map of ``evidence`` (:data:`~sb3_mavsn.mapping.semantic_map.EVIDENCE_MODES`)."""
+        """Fresh knowledge with an own map of ``evidence`` (:data:`~sb3_mavsn.mapping.semantic_map.EVIDENCE_MODES`)
+        and a received map of ``received_maps`` (:data:`~sb3_mavsn.comm.inbox.RECEIVED_MAPS`)."""
         received = SemanticMap(frame)
-        fused = received if evidence == "max" else SemanticMap(frame)
+        both_grow = evidence == "max" and received_maps == "max"
+        fused = received if both_grow else SemanticMap(frame)
         own = SemanticMap(frame, evidence=evidence)
         return cls(
             own=own,

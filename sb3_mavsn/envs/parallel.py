@@ -183,8 +183,11 @@ class MAVSNParallelEnv(ParallelEnv):
         self._fields = DistanceFields(scene, sim.free, task.targets, related)
         cells = round(MAP_EXTENT[cfg.family] / CELL_SIZE)
         frame = MapFrame.of(scene, shape=(cells, cells))
-        self._know = [AgentKnowledge.new(frame, task.targets, related, cfg.evidence) for _ in range(cfg.num_agents)]
-        self._comm = CommProtocol(cfg.num_agents, frame.shape, self._codec)
+        self._know = [
+            AgentKnowledge.new(frame, task.targets, related, cfg.evidence, cfg.received_maps)
+            for _ in range(cfg.num_agents)
+        ]
+        self._comm = CommProtocol(cfg.num_agents, frame.shape, self._codec, cfg.received_maps)
         for a, know in enumerate(self._know):
             pose = sim.poses[a]
             know.last_point = (pose.gx, pose.gz)

@@ -71,7 +71,7 @@ import numpy as np
 from numba import njit
 
 from sb3_mavsn.checks import is_integer, is_real
-from sb3_mavsn.mapping.block_merge import block_peaks, merge_blocks
+from sb3_mavsn.mapping.block_merge import assign_max_blocks, block_peaks, merge_blocks
 from sb3_mavsn.mapping.pooling import max_pool
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
@@ -794,3 +794,21 @@ class SemanticMap:
             raise ValueError(f"other holds values up to {peak}; expected at most cap = {self.cap}")
         merge_blocks(self._data, array, blocks, patch, peaks)
         self._present |= peaks > 0
+
+    def assign_max_blocks(self, stack: np.ndarray, blocks: np.ndarray, patch: int, channels: np.ndarray) -> None:
+        """Make some ``patch x patch``-cell blocks of this max map the element-wise max of the maps
+        in ``stack`` (e.g. each sender's latest message, :class:`~sb3_mavsn.comm.inbox.Inbox`):
+        unlike :meth:`merge_blocks` a cell can go down. Only ``channels`` are written; the caller
+        knows the others are unchanged in those blocks.
+
+        :param stack: uint8 ``(S, K + 2, L, W)``, values ``0 .. cap``.
+        :raises ValueError: for a votes map, a stack of another shape or dtype.
+        """
+        self._check_merge(None)
+        if not isinstance(stack, np.ndarray) or stack.dtype != np.uint8 or stack.shape[1:] != self._data.shape:
+            what = type(stack).__name__
+            if isinstance(stack, np.ndarray):
+                what = f"{stack.dtype} array of shape {stack.shape}"
+            raise ValueError(f"stack is a {what}; expected a uint8 array of shape (S, *{self._data.shape})")
+        assign_max_blocks(self._data, stack, blocks, patch, channels)
+        self._present[np.asarray(channels, dtype=np.int64)] = True

@@ -33,6 +33,7 @@ from hypothesis import strategies as st
 
 import sb3_mavsn
 from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, raw_map_bytes
+from sb3_mavsn.comm.inbox import RECEIVED_MAPS
 from sb3_mavsn.envs.config import ACTION_MODES, CODECS, MAP_EVIDENCE, MAP_EXTENT, OBSERVATIONS, SEGMENTATIONS, SHARING
 from sb3_mavsn.envs.registration import suite_specs
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE
@@ -50,6 +51,7 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "segmentation": SEGMENTATIONS,
     "codec": CODECS,
     "map_evidence": MAP_EVIDENCE,
+    "received_maps": RECEIVED_MAPS,
     "resolution": (16, 24, 32),
     "max_steps": tuple(range(1, 41)),
     "macro_steps": (1, 3, 10),
