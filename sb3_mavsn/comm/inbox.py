@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 
 from sb3_mavsn.comm.blocks import update_changed_blocks
-from sb3_mavsn.mapping.block_merge import copy_blocks
 from sb3_mavsn.mapping.semantic_map import SemanticMap
 
 RECEIVED_MAPS = ("max", "latest")
@@ -63,9 +62,9 @@ class Inbox:
         held = self._held[sender]
         held[np.asarray(channels, dtype=np.int64)] = True
         touched = np.flatnonzero(held)
-        if blocks is None:  # compares and copies in one pass
+        if blocks is None:  # compares and copies in one pass, then the max over senders in those blocks
             blocks = update_changed_blocks(message_map, self._maps[sender], self.patch, touched)
-        else:
-            copy_blocks(self._maps[sender], message_map, blocks, self.patch, touched)
-        if len(blocks):
-            received.assign_max_blocks(self._maps, blocks, self.patch, touched)
+            if len(blocks):
+                received.assign_max_blocks(self._maps, blocks, self.patch, touched)
+        else:  # copies cell by cell and re-takes the max only where this sender's went down
+            received.replace_blocks(self._maps, sender, message_map, blocks, self.patch, touched)

@@ -71,7 +71,7 @@ import numpy as np
 from numba import njit
 
 from sb3_mavsn.checks import is_integer, is_real
-from sb3_mavsn.mapping.block_merge import assign_max_blocks, block_peaks, merge_blocks
+from sb3_mavsn.mapping.block_merge import assign_max_blocks, block_peaks, merge_blocks, replace_blocks
 from sb3_mavsn.mapping.pooling import max_pool
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
@@ -795,6 +795,15 @@ class SemanticMap:
         merge_blocks(self._data, array, blocks, patch, peaks)
         self._present |= peaks > 0
 
+    def _check_stack(self, stack: np.ndarray) -> None:
+        """Refuse a votes map here, or a stack that is not ``(S, K + 2, L, W)`` uint8."""
+        self._check_merge(None)
+        if not isinstance(stack, np.ndarray) or stack.dtype != np.uint8 or stack.shape[1:] != self._data.shape:
+            what = type(stack).__name__
+            if isinstance(stack, np.ndarray):
+                what = f"{stack.dtype} array of shape {stack.shape}"
+            raise ValueError(f"stack is a {what}; expected a uint8 array of shape (S, *{self._data.shape})")
+
     def assign_max_blocks(self, stack: np.ndarray, blocks: np.ndarray, patch: int, channels: np.ndarray) -> None:
         """Make some ``patch x patch``-cell blocks of this max map the element-wise max of the maps
         in ``stack`` (e.g. each sender's latest message, :class:`~sb3_mavsn.comm.inbox.Inbox`):
@@ -804,11 +813,19 @@ class SemanticMap:
         :param stack: uint8 ``(S, K + 2, L, W)``, values ``0 .. cap``.
         :raises ValueError: for a votes map, a stack of another shape or dtype.
         """
-        self._check_merge(None)
-        if not isinstance(stack, np.ndarray) or stack.dtype != np.uint8 or stack.shape[1:] != self._data.shape:
-            what = type(stack).__name__
-            if isinstance(stack, np.ndarray):
-                what = f"{stack.dtype} array of shape {stack.shape}"
-            raise ValueError(f"stack is a {what}; expected a uint8 array of shape (S, *{self._data.shape})")
+        self._check_stack(stack)
         assign_max_blocks(self._data, stack, blocks, patch, channels)
+        self._present[np.asarray(channels, dtype=np.int64)] = True
+
+    def replace_blocks(
+        self, stack: np.ndarray, member: int, array: np.ndarray, blocks: np.ndarray, patch: int, channels: np.ndarray
+    ) -> None:
+        """Put ``array`` in place of ``stack[member]`` in some blocks and channels, this map being
+        the max over ``stack`` before and after (:func:`~sb3_mavsn.mapping.block_merge.replace_blocks`):
+        one pass that re-takes the max only where ``member`` held it and went down.
+
+        :raises ValueError: as :meth:`assign_max_blocks`, or for an ``array`` of another shape.
+        """
+        self._check_stack(stack)
+        replace_blocks(self._data, stack, member, self._checked_array(array), blocks, patch, channels)
         self._present[np.asarray(channels, dtype=np.int64)] = True
