@@ -128,3 +128,19 @@ def test_latest_equals_max_when_every_map_only_grows() -> None:
         return seen
 
     assert run("latest") == run("max")
+
+
+def test_kept_single_agent_cells_are_the_same_with_latest_messages() -> None:
+    """One agent hears nothing, so the kept N = 1 cells with ``received_maps="latest"`` hold the
+    records of the same cells without it."""
+    import json
+    from pathlib import Path
+
+    results = Path(__file__).resolve().parents[2] / "docs" / "results"
+    pairs = 0
+    for latest in sorted(results.glob("received-latest/*/rows/*/known-N1-*.json")):
+        suite, method = latest.parts[-4], latest.parts[-2]
+        (before,) = results.glob(f"segmenter-v3/{suite}/rows/{method}/known-N1-*.json")
+        assert json.loads(latest.read_text())["records"] == json.loads(before.read_text())["records"]
+        pairs += 1
+    assert pairs >= 3
