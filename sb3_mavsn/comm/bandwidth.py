@@ -6,11 +6,15 @@
   element, 16 per 4 x 4-cell block by default).
 - A **found-event message** is :data:`FOUND_EVENT_BYTES` = 2 bytes: the found category's
   index (uint8, ``0 .. K - 1``, ``K`` = 86 < 256) and the finder's agent id (uint8).
+- A **pose-event message** is :data:`POSE_EVENT_BYTES` = 3 bytes: the sender's agent id and
+  its grid point (uint8 each; a family's extent is at most 48 points of 0.25 m), broadcast
+  every primitive step under ``teammate_radius`` > 0
+  (:mod:`~sb3_mavsn.perception.teammates`).
 - The **reference** is what the paper avoids: every agent broadcasting its raw dense uint8
   map, :func:`raw_map_bytes` bytes, to every other agent in every round.
 
 A round is one call of :meth:`BandwidthMeter.map_round` per agent (with an empty receiver
-list when nobody is in the sender's area); found events cost the same in both schemes.
+list when nobody is in the sender's area); found and pose events cost the same in both schemes.
 """
 
 from __future__ import annotations
@@ -26,6 +30,8 @@ from sb3_mavsn.world.labels import NUM_CATEGORIES
 
 FOUND_EVENT_BYTES = 2
 """Bytes of a found-event message: category index and finder id, one uint8 each."""
+POSE_EVENT_BYTES = 3
+"""Bytes of a pose-event message: sender id and grid point (x, z), one uint8 each."""
 
 
 def raw_map_bytes(shape: tuple[int, int]) -> int:
@@ -81,6 +87,7 @@ class BandwidthMeter:
         self.received_bytes = np.zeros(n, dtype=np.int64)
         self.map_rounds = 0
         self.found_bytes = 0
+        self.pose_bytes = 0
 
     def _receivers(self, sender: int, receivers: Sequence[int]) -> list[int]:
         if not is_integer(sender) or not 0 <= sender < self.num_agents:
@@ -124,15 +131,22 @@ class BandwidthMeter:
         self.found_bytes += sent
         return sent
 
+    def pose_event(self, sender: int) -> int:
+        """Count a pose-event message from ``sender`` to every other agent."""
+        chosen = self._receivers(sender, [a for a in range(self.num_agents) if a != sender])
+        sent = self._count(int(sender), chosen, POSE_EVENT_BYTES)
+        self.pose_bytes += sent
+        return sent
+
     @property
     def total_bytes(self) -> int:
-        """Bytes sent this episode (maps and found events)."""
+        """Bytes sent this episode (maps, found and pose events)."""
         return int(self.sent_bytes.sum())
 
     @property
     def raw_broadcast_bytes(self) -> int:
-        """Bytes the reference scheme would have sent for the same rounds and found events."""
-        return self.map_rounds * (self.num_agents - 1) * self.raw_bytes + self.found_bytes
+        """Bytes the reference scheme would have sent for the same rounds, found and pose events."""
+        return self.map_rounds * (self.num_agents - 1) * self.raw_bytes + self.found_bytes + self.pose_bytes
 
     def summary(self) -> dict[str, object]:
         """The episode's counts as plain numbers and lists."""
@@ -142,6 +156,7 @@ class BandwidthMeter:
             "messages": int(self.sent_messages.sum()),
             "bytes": total,
             "found_bytes": self.found_bytes,
+            "pose_bytes": self.pose_bytes,
             "raw_broadcast_bytes": self.raw_broadcast_bytes,
             "saving": self.raw_broadcast_bytes / total if total else math.nan,
             "sent_bytes": self.sent_bytes.tolist(),

@@ -106,8 +106,12 @@ class CommProtocol:
         for _ in range(count):
             self.meter.found_event(finder)
 
+    def pose_event(self, sender: int) -> None:
+        """``sender`` tells every other agent where it stands (``teammate_radius`` > 0)."""
+        self.meter.pose_event(sender)
+
     def bytes_sent(self, agent: int) -> int:
-        """Bytes ``agent`` sent this episode (maps and found events)."""
+        """Bytes ``agent`` sent this episode (maps, found and pose events)."""
         return int(self.meter.sent_bytes[agent])
 
     def bytes_received(self, agent: int) -> int:

@@ -26,6 +26,7 @@ from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.comm.inbox import RECEIVED_MAPS
 from sb3_mavsn.envs.spaces import PoseCodec, SubgoalGrid
 from sb3_mavsn.perception.segmenters import SEGMENTERS
+from sb3_mavsn.perception.teammates import check_radius
 from sb3_mavsn.planning.bfs import OBSTACLE_MODELS
 from sb3_mavsn.scenes.families import family_spec
 from sb3_mavsn.scenes.tasks import OBJECT_SETS, TASK_SET_SIZES
@@ -75,6 +76,12 @@ class EnvConfig:
         result in the README) max-merges every message, so a label its sender has since given
         up stays; ``"latest"`` keeps each sender's latest message, so it fades
         (docs/perception.md, "Received labels that fade").
+    :param teammate_radius: metres: when above 0 (and N > 1) every agent broadcasts its grid
+        position every primitive step (3 bytes to each other agent, counted) and labels
+        ``Agent`` every pixel whose point lies within this distance of a teammate, so a
+        teammate's body mislabelled by a learned segmenter marks no class on the map
+        (:mod:`~sb3_mavsn.perception.teammates`, docs/perception.md, "Teammates in view");
+        0 (default, every result in the README): off.
     :param resolution: egocentric image side in pixels.
     :param max_steps: primitive-step budget of an episode (the episode is truncated then).
     :param macro_steps: d, the most primitive steps per sub-goal.
@@ -109,6 +116,7 @@ class EnvConfig:
     codec: str = "raw"
     map_evidence: str = "auto"
     received_maps: str = "max"
+    teammate_radius: float = 0.0
     resolution: int = 128
     max_steps: int = 500
     macro_steps: int = 10
@@ -168,6 +176,7 @@ class EnvConfig:
                     f"task_range is {self.task_range!r}; expected (start, stop) with 0 <= start < stop <= {size}"
                 )
             object.__setattr__(self, "task_range", (start, stop))
+        object.__setattr__(self, "teammate_radius", check_radius(self.teammate_radius))
         if not isinstance(self.prior, bool):
             raise ValueError(f"prior is {self.prior!r}; expected True or False")
 

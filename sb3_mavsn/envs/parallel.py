@@ -82,6 +82,7 @@ from sb3_mavsn.envs.trace import EpisodeTrace
 from sb3_mavsn.mapping.prior import load_graph, related_categories
 from sb3_mavsn.mapping.semantic_map import CELL_SIZE, MapFrame
 from sb3_mavsn.perception.segmenters import make_segmenter
+from sb3_mavsn.perception.teammates import label_teammates
 from sb3_mavsn.planning.lowlevel import found_claims, low_level_action, macro_step, remember_failed_found
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.scenes.tasks import Task, load_task_set
@@ -211,12 +212,21 @@ class MAVSNParallelEnv(ParallelEnv):
             return
         views = sim.views(active, rgb=self._needs_rgb)  # one renderer call for all agents
         labels = self._segmenter.segment_views(views)  # one network pass for all agents
+        radius = self.config.teammate_radius if sim.num_agents > 1 else 0.0
+        positions = [sim.position(a) for a in range(sim.num_agents)]
+        if radius:  # every moving agent tells the others where it stands (a done one told them before)
+            assert self._comm is not None
+            for a in active:
+                self._comm.pose_event(a)
         for a, view, semantic in zip(active, views, labels, strict=True):
             know = self._know[a]
             know.semantic = semantic
             know.depth = view.depth
             pose = sim.poses[a]
-            x, z = sim.position(a)
+            x, z = positions[a]
+            if radius:
+                teammates = positions[:a] + positions[a + 1 :]
+                label_teammates(semantic, view.depth, (x, z), pose.yaw, pose.horizon, teammates, radius)
             know.own.update(know.semantic, know.depth, x, z, pose.yaw, pose.horizon, cam_h)
 
     def _share(self) -> None:

@@ -60,7 +60,8 @@ def merge_blocks(target: np.ndarray, source: np.ndarray, blocks: np.ndarray, pat
 
 @njit(cache=True)
 def _assign_max(target: np.ndarray, stack: np.ndarray, blocks: np.ndarray, cols: int, patch: int, channels: np.ndarray):
-    # Flat indices: numba compiled the 4-d indexing of the stack about 10x slower (a block of 88 channels: 0.11 ms against 0.01).
+    # Flat indices: numba compiled the 4-d indexing of the stack about 10x slower
+    # (a block of 88 channels: 0.11 ms against 0.01).
     _, rows, width = target.shape
     size, plane = target.size, rows * width
     flat_target, flat_stack = target.reshape(-1), stack.reshape(-1)

@@ -32,7 +32,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 import sb3_mavsn
-from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, raw_map_bytes
+from sb3_mavsn.comm.bandwidth import FOUND_EVENT_BYTES, POSE_EVENT_BYTES, raw_map_bytes
 from sb3_mavsn.comm.inbox import RECEIVED_MAPS
 from sb3_mavsn.envs.config import ACTION_MODES, CODECS, MAP_EVIDENCE, MAP_EXTENT, OBSERVATIONS, SEGMENTATIONS, SHARING
 from sb3_mavsn.envs.registration import suite_specs
@@ -52,6 +52,7 @@ CHOICES: dict[str, tuple[Any, ...]] = {
     "codec": CODECS,
     "map_evidence": MAP_EVIDENCE,
     "received_maps": RECEIVED_MAPS,
+    "teammate_radius": (0.0, 0.0, 0.4),
     "resolution": (16, 24, 32),
     "max_steps": tuple(range(1, 41)),
     "macro_steps": (1, 3, 10),
@@ -116,7 +117,10 @@ def _check_state(env: Any, free: np.ndarray, observations: dict, infos: dict) ->
     received = [infos[agent]["bytes_received"] for agent in names]
     assert min(sent + received) >= 0 and sum(sent) == sum(received)
     found_bytes = FOUND_EVENT_BYTES * (n - 1) * len(found_by)
-    map_bytes = sum(sent) - found_bytes
+    pose_bytes = env._comm.meter.pose_bytes
+    assert pose_bytes % (POSE_EVENT_BYTES * max(n - 1, 1)) == 0
+    assert (pose_bytes > 0) == (env.config.teammate_radius > 0 and n > 1)
+    map_bytes = sum(sent) - found_bytes - pose_bytes
     cfg = env.config
     if cfg.sharing != "comm" or n == 1:
         assert map_bytes == 0, f"{map_bytes} map bytes under sharing={cfg.sharing!r} with {n} agent(s)"

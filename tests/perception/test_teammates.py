@@ -1,0 +1,67 @@
+"""``teammate_radius``: pixels of a teammate's body become ``Agent`` from its broadcast position,
+whatever the segmenter called them; pose events are counted on the channel."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import sb3_mavsn
+from sb3_mavsn.comm.bandwidth import POSE_EVENT_BYTES
+from sb3_mavsn.envs.config import EnvConfig
+from sb3_mavsn.perception.teammates import label_teammates
+from sb3_mavsn.sim.simulator import Simulator
+from sb3_mavsn.testing import box_room
+from sb3_mavsn.world.labels import AGENT_LABEL, category_label
+from sb3_mavsn.world.pose import Pose
+
+
+def test_a_mislabelled_teammate_becomes_agent_and_nothing_else_changes() -> None:
+    scene = box_room(width=4.0, depth=4.0, objects=[("Sofa", (3.0, 0.0, 1.0, 3.8, 0.8, 1.8))])
+    sim = Simulator(scene, 2, 64, 64)
+    sim.reset([Pose(4, 4, 0, 0), Pose(4, 9, 180, 0)], ("Sofa",))  # facing each other, 1.25 m apart
+    (view,) = sim.views([0], rgb=False)
+    body = view.semantic == AGENT_LABEL
+    assert body.sum() > 50
+    wrong = np.where(body, category_label("Sofa"), view.semantic).astype(view.semantic.dtype)
+    pose = sim.poses[0]
+    changed = label_teammates(wrong, view.depth, sim.position(0), pose.yaw, pose.horizon, [sim.position(1)], 0.4)
+    assert changed >= body.sum()
+    assert (wrong[body] == AGENT_LABEL).all()
+    far = ~body & (wrong == view.semantic)
+    assert far.sum() > 0.9 * (~body).sum()  # only the floor around the teammate's feet changed besides
+    untouched = wrong.copy()
+    assert label_teammates(untouched, view.depth, sim.position(0), pose.yaw, pose.horizon, [], 0.4) == 0
+    assert label_teammates(untouched, view.depth, sim.position(0), pose.yaw, pose.horizon, [(3.9, 0.1)], 0.4) == 0
+
+
+def test_bad_teammate_radius_is_named() -> None:
+    for bad in (-0.1, 3.0, "far", float("nan")):
+        with pytest.raises(ValueError, match="teammate_radius is"):
+            EnvConfig(teammate_radius=bad)
+
+
+def run(num_agents: int, **options: object) -> tuple[object, list[bytes]]:
+    """A short random-sub-goal episode; the env and everything it returned."""
+    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=num_agents, max_steps=30, **options)
+    observations, _ = env.reset(seed=2)
+    rng = np.random.default_rng(2)
+    seen = []
+    while env.agents:
+        seen += [observations[a][k].tobytes() for a in sorted(observations) for k in sorted(observations[a])]
+        observations, rewards, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
+        seen.append(repr(sorted(rewards.items())).encode())
+    return env, seen
+
+
+def test_pose_events_are_counted_and_one_agent_sends_none() -> None:
+    env, _ = run(3, teammate_radius=0.4)
+    meter = env._comm.meter  # type: ignore[attr-defined]
+    assert meter.pose_bytes > 0 and meter.pose_bytes % (POSE_EVENT_BYTES * 2) == 0
+    assert meter.raw_broadcast_bytes >= meter.pose_bytes
+    assert int(meter.sent_bytes.sum()) == int(meter.received_bytes.sum())
+    off, _ = run(3)
+    assert off._comm.meter.pose_bytes == 0  # type: ignore[attr-defined]
+    single_on, seen_on = run(1, teammate_radius=0.4)
+    single_off, seen_off = run(1)
+    assert seen_on == seen_off and single_on._comm.meter.pose_bytes == 0  # type: ignore[attr-defined]
