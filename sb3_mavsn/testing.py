@@ -14,6 +14,7 @@ holds exactly the boxes you list, so poses, distances and depths can be computed
 from __future__ import annotations
 
 from collections.abc import Sequence
+from typing import Any
 
 from sb3_mavsn.world.categories import CATEGORY_BY_NAME
 from sb3_mavsn.world.model import Box, ObjectInstance, Room, Scene, Surface
@@ -111,3 +112,23 @@ def sample_observations(count: int, env_id: str = "MAVSN-v0", seed: int = 0, **o
         observations.append(env.reset()[0] if terminated or truncated else observation)
     env.close()
     return observations
+
+
+def random_episode(env_id: str = "MAVSN-v0", seed: int = 0, **options: object) -> tuple[Any, list[bytes]]:
+    """One seeded episode of the parallel ``env_id`` under random actions: the env after it and
+    everything it returned (observations, then rewards, per step) as bytes, to check that two
+    settings give the same episode."""
+    import numpy as np
+
+    import sb3_mavsn
+
+    env = sb3_mavsn.parallel_env(env_id, **options)
+    observations, _ = env.reset(seed=seed)
+    rng = np.random.default_rng(seed)
+    returned: list[bytes] = []
+    while env.agents:
+        for agent in sorted(observations):
+            returned += [observations[agent][key].tobytes() for key in sorted(observations[agent])]
+        observations, rewards, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
+        returned.append(repr(sorted(rewards.items())).encode())
+    return env, returned

@@ -6,13 +6,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import sb3_mavsn
 from sb3_mavsn.comm.area import receivers
 from sb3_mavsn.comm.autoencoder import MapCodec
 from sb3_mavsn.comm.inbox import Inbox
 from sb3_mavsn.comm.protocol import CommProtocol
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.mapping.semantic_map import EXPLORED, MAP_CAP, NUM_CHANNELS, OCCUPIED, MapFrame, SemanticMap
+from sb3_mavsn.testing import random_episode
 
 SHAPE = (30, 26)
 FRAME = MapFrame.of((0.0, 0.0, 0.05 * SHAPE[0], 0.05 * SHAPE[1]), SHAPE)
@@ -116,16 +116,9 @@ def test_latest_equals_max_when_every_map_only_grows() -> None:
     message holds all its earlier ones and the two modes give the same episode."""
 
     def run(received_maps: str) -> list[bytes]:
-        env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=3, codec="raw", max_steps=40, received_maps=received_maps)
-        observations, _ = env.reset(seed=5)
-        rng = np.random.default_rng(5)
-        seen = []
-        while env.agents:
-            seen += [observations[a][key].tobytes() for a in sorted(observations) for key in sorted(observations[a])]
-            observations, rewards, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
-            seen.append(repr(sorted(rewards.items())).encode())
+        env, returned = random_episode(seed=5, num_agents=3, codec="raw", max_steps=40, received_maps=received_maps)
         assert any(know.received.data.any() for know in env._know)  # messages were heard
-        return seen
+        return returned
 
     assert run("latest") == run("max")
 

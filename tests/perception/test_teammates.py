@@ -6,12 +6,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-import sb3_mavsn
 from sb3_mavsn.comm.bandwidth import POSE_EVENT_BYTES
 from sb3_mavsn.envs.config import EnvConfig
 from sb3_mavsn.perception.teammates import label_teammates
 from sb3_mavsn.sim.simulator import Simulator
-from sb3_mavsn.testing import box_room
+from sb3_mavsn.testing import box_room, random_episode
 from sb3_mavsn.world.labels import AGENT_LABEL, category_label
 from sb3_mavsn.world.pose import Pose
 
@@ -41,27 +40,14 @@ def test_bad_teammate_radius_is_named() -> None:
             EnvConfig(teammate_radius=bad)
 
 
-def run(num_agents: int, **options: object) -> tuple[object, list[bytes]]:
-    """A short random-sub-goal episode; the env and everything it returned."""
-    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=num_agents, max_steps=30, **options)
-    observations, _ = env.reset(seed=2)
-    rng = np.random.default_rng(2)
-    seen = []
-    while env.agents:
-        seen += [observations[a][k].tobytes() for a in sorted(observations) for k in sorted(observations[a])]
-        observations, rewards, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
-        seen.append(repr(sorted(rewards.items())).encode())
-    return env, seen
-
-
 def test_pose_events_are_counted_and_one_agent_sends_none() -> None:
-    env, _ = run(3, teammate_radius=0.4)
+    env, _ = random_episode(seed=2, num_agents=3, max_steps=30, teammate_radius=0.4)
     meter = env._comm.meter  # type: ignore[attr-defined]
     assert meter.pose_bytes > 0 and meter.pose_bytes % (POSE_EVENT_BYTES * 2) == 0
     assert meter.raw_broadcast_bytes >= meter.pose_bytes
     assert int(meter.sent_bytes.sum()) == int(meter.received_bytes.sum())
-    off, _ = run(3)
+    off, _ = random_episode(seed=2, num_agents=3, max_steps=30)
     assert off._comm.meter.pose_bytes == 0  # type: ignore[attr-defined]
-    single_on, seen_on = run(1, teammate_radius=0.4)
-    single_off, seen_off = run(1)
+    single_on, seen_on = random_episode(seed=2, num_agents=1, max_steps=30, teammate_radius=0.4)
+    _, seen_off = random_episode(seed=2, num_agents=1, max_steps=30)
     assert seen_on == seen_off and single_on._comm.meter.pose_bytes == 0  # type: ignore[attr-defined]
