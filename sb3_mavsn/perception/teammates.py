@@ -16,6 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
+from numba import njit
 
 from sb3_mavsn.checks import is_number
 from sb3_mavsn.world.camera import direction_table
@@ -47,16 +48,31 @@ def label_teammates(
     :param depth: the view's depth ``(H, W)`` (metres along each pixel's ray).
     :param position: the camera's (x, z); ``yaw``, ``horizon``: its orientation (degrees).
     """
+    if not labels.flags.c_contiguous or labels.shape != depth.shape:
+        raise ValueError(
+            f"labels are {labels.shape} (C-contiguous: {labels.flags.c_contiguous}); expected a C-contiguous "
+            f"array of the depth's shape {depth.shape} (it is written in place)"
+        )
     if not len(teammates) or radius <= 0.0:
         return 0
     height, width = depth.shape
     directions, _, _ = direction_table(width, height, float(yaw), float(horizon))
-    distance = depth.reshape(-1)
-    xs = position[0] + directions[:, 0] * distance
-    zs = position[1] + directions[:, 2] * distance
-    near = np.zeros(xs.shape, dtype=np.bool_)
-    for tx, tz in teammates:
-        near |= (xs - tx) ** 2 + (zs - tz) ** 2 < radius * radius
-    changed = near.reshape(height, width) & (labels != AGENT_LABEL)
-    labels[changed] = AGENT_LABEL
-    return int(np.count_nonzero(changed))
+    points = np.asarray(teammates, dtype=np.float64).reshape(-1, 2)
+    return _label_near(labels.reshape(-1), depth.reshape(-1), directions, position[0], position[1], points, radius)
+
+
+@njit(cache=True)
+def _label_near(
+    labels: np.ndarray, depth: np.ndarray, directions: np.ndarray, x: float, z: float, points: np.ndarray, radius: float
+) -> int:
+    changed, limit = 0, radius * radius
+    for p in range(labels.size):
+        if labels[p] == AGENT_LABEL:
+            continue
+        px, pz = x + directions[p, 0] * depth[p], z + directions[p, 2] * depth[p]
+        for t in range(points.shape[0]):
+            if (px - points[t, 0]) ** 2 + (pz - points[t, 1]) ** 2 < limit:
+                labels[p] = AGENT_LABEL
+                changed += 1
+                break
+    return changed

@@ -51,3 +51,11 @@ def test_pose_events_are_counted_and_one_agent_sends_none() -> None:
     single_on, seen_on = random_episode(seed=2, num_agents=1, max_steps=30, teammate_radius=0.4)
     _, seen_off = random_episode(seed=2, num_agents=1, max_steps=30)
     assert seen_on == seen_off and single_on._comm.meter.pose_bytes == 0  # type: ignore[attr-defined]
+
+
+def test_labels_that_cannot_be_written_in_place_are_refused() -> None:
+    depth = np.ones((8, 8), dtype=np.float32)
+    with pytest.raises(ValueError, match="expected a C-contiguous array"):
+        label_teammates(np.zeros((8, 8), dtype=np.int16).T, depth, (1.0, 1.0), 0, 0, [(1.0, 2.0)], 0.4)
+    with pytest.raises(ValueError, match=r"of the depth's shape \(8, 8\)"):
+        label_teammates(np.zeros((8, 4), dtype=np.int16), depth, (1.0, 1.0), 0, 0, [(1.0, 2.0)], 0.4)
