@@ -16,6 +16,8 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
+import numpy as np
+
 from sb3_mavsn.world.categories import CATEGORY_BY_NAME
 from sb3_mavsn.world.model import Box, ObjectInstance, Room, Scene, Surface
 
@@ -118,11 +120,9 @@ def random_episode(env_id: str = "MAVSN-v0", seed: int = 0, **options: object) -
     """One seeded episode of the parallel ``env_id`` under random actions: the env after it and
     everything it returned (observations, then rewards, per step) as bytes, to check that two
     settings give the same episode."""
-    import numpy as np
+    from sb3_mavsn.envs.mavsn_v0 import parallel_env  # the env stack only when asked: box_room needs the world model
 
-    import sb3_mavsn
-
-    env = sb3_mavsn.parallel_env(env_id, **options)
+    env = parallel_env(env_id, **options)
     observations, _ = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     returned: list[bytes] = []
