@@ -122,19 +122,21 @@ class BandwidthMeter:
         self.map_rounds += 1
         return self._count(int(sender), chosen, self.message_bytes if size is None else int(size))
 
+    def _event(self, sender: int, receivers: Sequence[int] | None, size: int) -> int:
+        """Count a ``size``-byte event message from ``sender`` to ``receivers`` (all others when ``None``)."""
+        if receivers is None:
+            receivers = [a for a in range(self.num_agents) if a != sender]
+        return self._count(int(sender), self._receivers(sender, receivers), size)
+
     def found_event(self, finder: int, receivers: Sequence[int] | None = None) -> int:
         """Count a found-event message from ``finder`` to ``receivers`` (every other agent when ``None``)."""
-        if receivers is None:
-            receivers = [a for a in range(self.num_agents) if a != finder]
-        chosen = self._receivers(finder, receivers)
-        sent = self._count(int(finder), chosen, FOUND_EVENT_BYTES)
+        sent = self._event(finder, receivers, FOUND_EVENT_BYTES)
         self.found_bytes += sent
         return sent
 
     def pose_event(self, sender: int) -> int:
         """Count a pose-event message from ``sender`` to every other agent."""
-        chosen = self._receivers(sender, [a for a in range(self.num_agents) if a != sender])
-        sent = self._count(int(sender), chosen, POSE_EVENT_BYTES)
+        sent = self._event(sender, None, POSE_EVENT_BYTES)
         self.pose_bytes += sent
         return sent
 

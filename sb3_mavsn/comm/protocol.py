@@ -29,6 +29,9 @@ RAW_PATCH = 8
 """Cells per side of the blocks in which a raw-map receiver with ``received_maps="latest"``
 compares a sender's map with the one it last heard."""
 
+ALL_CHANNELS = np.arange(NUM_CHANNELS)
+"""A decoded message may hold a non-zero cell in any channel (the decoder's noise)."""
+
 if TYPE_CHECKING:  # the autoencoder needs torch; the raw channel does not
     from sb3_mavsn.comm.autoencoder import MapCodec
 
@@ -98,7 +101,7 @@ class CommProtocol:
                 if self._inboxes is None:
                     received[r].merge_blocks(decoded, blocks, link.patch)
                 else:
-                    self._inboxes[r].hear(sender, decoded, np.arange(NUM_CHANNELS), received[r], blocks)
+                    self._inboxes[r].hear(sender, decoded, ALL_CHANNELS, received[r], blocks)
                 self._merged[sender, r] = link.version
 
     def found_events(self, finder: int, count: int) -> None:

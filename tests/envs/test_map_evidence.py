@@ -17,7 +17,7 @@ from sb3_mavsn.envs.knowledge import AgentKnowledge
 from sb3_mavsn.mapping.semantic_map import MapFrame
 from sb3_mavsn.processes import torch_threads
 from sb3_mavsn.sim.render import Renderer
-from sb3_mavsn.testing import box_room
+from sb3_mavsn.testing import box_room, random_episode
 from sb3_mavsn.world.labels import CATEGORY_IDS, NUM_STRUCTURE_LABELS, category_label
 
 
@@ -30,17 +30,8 @@ def one_torch_thread() -> Iterator[None]:
 
 def episode_digest(**options: object) -> str:
     """A digest of everything one short random-sub-goal episode of 2 agents returned."""
-    env = sb3_mavsn.parallel_env("MAVSN-v0", num_agents=2, codec="raw", max_steps=25, **options)
-    rng = np.random.default_rng(0)
-    observations, _ = env.reset(seed=3)
-    digest = hashlib.sha256()
-    while env.agents:
-        for agent in sorted(observations):
-            for key in sorted(observations[agent]):
-                digest.update(observations[agent][key].tobytes())
-        observations, rewards, *_ = env.step({a: int(rng.integers(env.action_space(a).n)) for a in env.agents})
-        digest.update(repr(sorted(rewards.items())).encode())
-    return digest.hexdigest()
+    _, returned = random_episode(seed=3, num_agents=2, codec="raw", max_steps=25, **options)
+    return hashlib.sha256(b"".join(returned)).hexdigest()
 
 
 def test_auto_is_max_under_the_oracle_and_votes_with_learned_labels() -> None:
