@@ -11,6 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
+from sb3_mavsn.perception.label_memo import DEFAULT_CAPACITY, LabelMemo, frame_key
 from sb3_mavsn.perception.network import RegionNet, load_weights
 from sb3_mavsn.perception.scores import mean_iou
 from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS, Segmenter
@@ -27,9 +28,12 @@ class LearnedSegmenter(Segmenter):
 
     :param net: a trained :class:`RegionNet`, used in eval mode.
     :param meta: the training metadata stored beside its weights.
+    :param memo: frames whose labels are kept for when the same frame comes again
+        (:class:`~sb3_mavsn.perception.label_memo.LabelMemo`; 0 keeps none). The labels are the
+        same either way.
     """
 
-    def __init__(self, net: RegionNet, meta: dict[str, object] | None = None) -> None:
+    def __init__(self, net: RegionNet, meta: dict[str, object] | None = None, memo: int = DEFAULT_CAPACITY) -> None:
         self.meta = dict(meta or {})
         digest = self.meta.get("catalog_digest")
         if net.config.num_labels != NUM_LABELS or digest not in (None, CATALOG_DIGEST):
@@ -39,6 +43,7 @@ class LearnedSegmenter(Segmenter):
                 "(retrain: python -m sb3_mavsn.perception train)"
             )
         self.net = net.eval()
+        self.memo = LabelMemo(memo)
 
     @classmethod
     def from_file(cls, path: str | Path | None = None) -> LearnedSegmenter:
@@ -104,7 +109,27 @@ class LearnedSegmenter(Segmenter):
         horizons = _per_frame(horizons, len(rgb), "horizons", "degrees")
         if camera_heights is not None:
             camera_heights = _per_frame(camera_heights, len(rgb), "camera_heights", "metres")
-        return self.net.predict(rgb, depth, horizons, camera_heights)
+        if not self.memo.capacity:
+            return self.net.predict(rgb, depth, horizons, camera_heights)
+        heights = [None] * len(rgb) if camera_heights is None else list(camera_heights)
+        keys = [frame_key(c, d, float(h), g) for c, d, h, g in zip(rgb, depth, horizons, heights, strict=True)]
+        labels = np.empty(depth.shape, dtype=np.int16)
+        missing: dict[bytes, list[int]] = {}
+        for k, key in enumerate(keys):
+            kept = self.memo.get(key)
+            if kept is None:
+                missing.setdefault(key, []).append(k)
+            else:
+                labels[k] = kept
+        if missing:
+            first = [frames[0] for frames in missing.values()]
+            fresh = self.net.predict(
+                rgb[first], depth[first], horizons[first], None if camera_heights is None else camera_heights[first]
+            )
+            for (key, frames), frame_labels in zip(missing.items(), fresh, strict=True):
+                labels[frames] = frame_labels
+                self.memo.put(key, frame_labels)
+        return labels
 
     def _camera_heights(self, views: Sequence[View]) -> np.ndarray | None:
         """The camera heights of ``views`` for a network that reads them, else ``None``.
@@ -156,7 +181,8 @@ def segmenter_ms(repeats: int = 10, weights: str | Path | None = None) -> float:
     (restored afterwards)."""
     from sb3_mavsn.perception.frames import sample_frames
 
-    seg = LearnedSegmenter.from_file(weights)
+    loaded = LearnedSegmenter.from_file(weights)
+    seg = LearnedSegmenter(loaded.net, loaded.meta, memo=0)  # the same views again: time the network, not the memo
     views = []
     for family in ("rooms", "apartments"):
         f = sample_frames(family, "test", 10, seed=3)

@@ -46,6 +46,13 @@ OCCLUSION_STEP = 0.05
 HEIGHT_FEATURES = slice(24, 27)
 """The descriptors that are heights: a region's mean, lowest and highest point (see :func:`region_graph`)."""
 NUM_RELATIONS = 3
+MIN_BATCH_ROWS = 4
+"""Fewest rows :meth:`RegionNet.predict` runs the network on (padding rows of zeros, no edges).
+
+torch's CPU matrix products compute a row of one, two or three rows along other paths than a row of
+four or more, whose values are the same bit for bit in any batch of four or more (measured for every
+batch size 4..400 at several offsets); so a frame's labels do not depend on which frames share its
+pass, which lets :class:`~sb3_mavsn.perception.learned.LearnedSegmenter` reuse them."""
 """Edge kinds between adjacent regions: any neighbour, the neighbour below, the neighbour above."""
 CHROMA_TOLERANCE = 0.02
 """Largest log-chromaticity step inside one region (plus ``1 / (1 + brightness)`` for quantisation noise)."""
@@ -197,9 +204,18 @@ class RegionNet(nn.Module):
             camera_heights if self.config.floor else None,
             self.config.extents,
         )
-        logits = self(torch.from_numpy(graph.features), torch.from_numpy(graph.edges), torch.from_numpy(graph.weights))
-        labels = logits.argmax(dim=1).to(torch.int16).numpy()
+        labels = self.graph_logits(graph).argmax(dim=1).to(torch.int16).numpy()
         return labels[graph.regions]
+
+    def graph_logits(self, graph: RegionGraph) -> torch.Tensor:
+        """Logits ``(R, num_labels)`` of a graph's regions, each the same bit for bit whatever
+        other frames share the graph (padded to :data:`MIN_BATCH_ROWS` rows)."""
+        features = graph.features
+        if len(features) < MIN_BATCH_ROWS:
+            padding = np.zeros((MIN_BATCH_ROWS - len(features), features.shape[1]), features.dtype)
+            features = np.concatenate([features, padding])
+        logits = self(torch.from_numpy(features), torch.from_numpy(graph.edges), torch.from_numpy(graph.weights))
+        return logits[: graph.num_regions]
 
 
 def region_graph(
