@@ -9,13 +9,17 @@
   Needs ``observation="map"`` and ``action_mode="subgoal"``.
 - :class:`PolicyController`: a trained policy (SB3 model or a shipped policy file) as a controller.
 
-A controller maps one agent's observation to an action; ``reset`` starts a new episode.
+A controller maps one agent's observation to an action (``act``); ``reset`` starts a new
+episode. :class:`PolicyController` also maps the observations of all agents of a step to their
+actions in one batched forward pass (``act_all``, the actions ``act`` gives agent by agent), which
+:func:`step_actions` uses.
 """
 
 from __future__ import annotations
 
 import os
 import weakref
+from collections.abc import Sequence
 from typing import Any, Protocol
 
 import numpy as np
@@ -31,6 +35,15 @@ class Controller(Protocol):
     def reset(self, seed: int | None = None) -> None: ...
 
     def act(self, agent: int, observation: dict[str, np.ndarray]) -> int: ...
+
+
+def step_actions(controller: Controller, names: Sequence[str], observations: dict[str, Any]) -> dict[str, int]:
+    """Every agent's action for one decision of a ``MAVSNParallelEnv`` (agent ``a`` is ``names[a]``):
+    the controller's ``act_all`` of all observations when it has one, else ``act`` agent by agent."""
+    act_all = getattr(controller, "act_all", None)
+    if act_all is None:
+        return {name: controller.act(a, observations[name]) for a, name in enumerate(names)}
+    return dict(zip(names, act_all([observations[name] for name in names]), strict=True))
 
 
 class RandomController:
@@ -134,6 +147,21 @@ class PolicyController:
                 action, _ = self.model.predict(observation, deterministic=True)  # type: ignore[attr-defined]
                 return int(action)
             probs = action_probabilities(self.model.policy, observation)  # type: ignore[attr-defined]
+        return self._draw(probs)
+
+    def act_all(self, observations: Sequence[dict[str, np.ndarray]]) -> list[int]:
+        """Every agent's action from one forward pass (:func:`batch_action_probabilities`): the
+        actions of :meth:`act` called agent by agent, draws included."""
+        policy = self.model.policy  # type: ignore[attr-defined]
+        if len(observations) < 2 or not _fits_lean_forward(policy):
+            return [self.act(a, observation) for a, observation in enumerate(observations)]
+        with torch_threads(1):
+            probs = batch_action_probabilities(policy, observations)
+        if self.deterministic:  # what SB3's predict takes: the first most probable action
+            return [int(np.argmax(p)) for p in probs]
+        return [self._draw(p) for p in probs]
+
+    def _draw(self, probs: np.ndarray) -> int:
         return int(self._rng.choice(len(probs), p=probs / probs.sum()))
 
 
@@ -146,19 +174,50 @@ def action_probabilities(policy: Any, observation: dict[str, np.ndarray]) -> np.
     and distribution object, about a fifth of a batch-1 forward; any other policy takes SB3's path.
     """
     import torch
-    from stable_baselines3.common.preprocessing import preprocess_obs
 
     spaces = getattr(policy.observation_space, "spaces", None)
-    with torch.no_grad():
-        if not (_fits_lean_forward(policy) and set(observation) == set(spaces)):
+    if not (_fits_lean_forward(policy) and set(observation) == set(spaces)):
+        with torch.no_grad():
             tensor, _ = policy.obs_to_tensor(observation)
             return policy.get_distribution(tensor).distribution.probs[0].double().numpy()
-        tensors = {key: torch.as_tensor(np.asarray(v)).reshape(1, *spaces[key].shape) for key, v in observation.items()}
+    return _lean_probabilities(policy, [observation])[0]
+
+
+def batch_action_probabilities(policy: Any, observations: Sequence[dict[str, np.ndarray]]) -> np.ndarray:
+    """``(len(observations), actions)``: :func:`action_probabilities` of every observation, bit for
+    bit, from one forward pass (:class:`~sb3_mavsn.policies.batched.SameAsBatchOne`), for a policy
+    that fits the lean forward pass (every shipped one).
+
+    :raises ValueError: for another policy, or an observation without the policy's keys.
+    """
+    from sb3_mavsn.policies.batched import SameAsBatchOne
+
+    spaces = getattr(policy.observation_space, "spaces", None)
+    if not _fits_lean_forward(policy):
+        raise ValueError(f"{type(policy).__name__} does not fit the batched forward pass; use action_probabilities")
+    for observation in observations:
+        if set(observation) != set(spaces):
+            raise ValueError(f"an observation has keys {sorted(observation)}; expected {sorted(spaces)}")
+    with SameAsBatchOne():
+        return _lean_probabilities(policy, observations)
+
+
+def _lean_probabilities(policy: Any, observations: Sequence[dict[str, np.ndarray]]) -> np.ndarray:
+    """The extractor, the actor head and the softmax torch's ``Categorical`` takes, on a batch."""
+    import torch
+    from stable_baselines3.common.preprocessing import preprocess_obs
+
+    spaces = policy.observation_space.spaces
+    with torch.no_grad():
+        tensors = {
+            key: torch.as_tensor(np.stack([np.asarray(o[key]) for o in observations])).reshape(-1, *space.shape)
+            for key, space in spaces.items()
+        }
         inputs = preprocess_obs(tensors, policy.observation_space, policy.normalize_images)
         features = policy.pi_features_extractor(inputs)
         logits = policy.action_net(policy.mlp_extractor.forward_actor(features))
         logits = logits - logits.logsumexp(dim=-1, keepdim=True)  # what torch's Categorical(logits=...) keeps
-        return torch.softmax(logits, dim=-1)[0].double().numpy()
+        return torch.softmax(logits, dim=-1).double().numpy()
 
 
 _LEAN_FORWARD: weakref.WeakKeyDictionary[Any, bool] = weakref.WeakKeyDictionary()

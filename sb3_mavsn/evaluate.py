@@ -41,7 +41,7 @@ import sb3_mavsn
 from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.checks import is_int
 from sb3_mavsn.cli import parse_options, run_cli
-from sb3_mavsn.controllers import CONTROLLERS, Controller, PolicyController, make_controller
+from sb3_mavsn.controllers import CONTROLLERS, Controller, PolicyController, make_controller, step_actions
 from sb3_mavsn.diagnosis import EpisodeDiagnosis, cause_table, diagnose, summarise_diagnoses, write_diagnosis
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
 from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
@@ -135,7 +135,7 @@ def run_episode(
     if on_frame is not None:
         on_frame(env.render())  # type: ignore[attr-defined]
     while env.agents:  # type: ignore[attr-defined]
-        actions = {name: controller.act(a, observations[name]) for a, name in enumerate(names)}
+        actions = step_actions(controller, names, observations)
         observations, _, _, _, infos = env.step(actions)  # type: ignore[attr-defined]
         if on_frame is not None:
             on_frame(env.render())  # type: ignore[attr-defined]

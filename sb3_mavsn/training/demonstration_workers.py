@@ -28,7 +28,7 @@ import numpy as np
 import torch
 
 import sb3_mavsn
-from sb3_mavsn.controllers import PolicyController
+from sb3_mavsn.controllers import PolicyController, step_actions
 from sb3_mavsn.processes import one_torch_thread
 from sb3_mavsn.safe_load import policy_file_bytes, policy_from_payload
 from sb3_mavsn.training.imitation import Trajectories, play_episode
@@ -108,7 +108,7 @@ def _play_jobs(
     def students(observations: dict[str, dict[str, np.ndarray]], _: dict[str, int]) -> dict[str, int]:
         if _STOP is not None and _STOP.is_set():
             raise _RoundOverError
-        return {name: actor.act(a, observations[name]) for a, name in enumerate(names)}
+        return step_actions(actor, names, observations)
 
     played = []
     try:

@@ -50,7 +50,7 @@ from torch.nn import functional
 
 import sb3_mavsn
 from sb3_mavsn.checks import is_int
-from sb3_mavsn.controllers import PolicyController
+from sb3_mavsn.controllers import PolicyController, step_actions
 from sb3_mavsn.sim.simulator import Action
 
 
@@ -210,7 +210,7 @@ def _episodes_here(env: Any, student: Any, seed: int, rng: np.random.Generator, 
         return {name: _noisy_choice(rng, noise, choices, labels[name]) for name in names}
 
     def students(observations: dict[str, dict[str, np.ndarray]], labels: dict[str, int]) -> dict[str, int]:
-        return {name: actor.act(a, observations[name]) for a, name in enumerate(names)}  # type: ignore[union-attr]
+        return step_actions(actor, names, observations)  # type: ignore[arg-type]
 
     for episode in itertools.count():
         if actor is not None:
