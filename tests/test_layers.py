@@ -25,7 +25,8 @@ FACADE = "__init__"
 LAYERS: tuple[frozenset[str], ...] = tuple(
     frozenset(layer)
     for layer in (
-        {"checks", "atomic", "cli", "weights_io", "processes", "video"},  # base utilities, free of domain knowledge
+        # base utilities, free of domain knowledge
+        {"checks", "atomic", "cli", "weights_io", "processes", "video", "memo"},
         {"world"},
         {"sim"},
         {"scenes"},

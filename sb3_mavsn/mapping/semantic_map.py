@@ -73,6 +73,7 @@ from numba import njit
 from sb3_mavsn.checks import is_integer, is_real
 from sb3_mavsn.mapping.block_merge import assign_max_blocks, block_peaks, merge_blocks, replace_blocks
 from sb3_mavsn.mapping.pooling import max_pool
+from sb3_mavsn.memo import Memo, array_digest
 from sb3_mavsn.world.camera import camera_rotation, pixel_directions
 from sb3_mavsn.world.labels import AGENT_LABEL, CEILING_LABEL, NUM_CATEGORIES, NUM_LABELS, NUM_STRUCTURE_LABELS
 from sb3_mavsn.world.model import Rect, Scene
@@ -424,7 +425,9 @@ def _update_kernel(
     n_pages: int,
     table: np.ndarray,
     shift: np.uint64,
-) -> tuple[int, int]:
+    cast_keys: np.ndarray,
+    cast_bits: np.ndarray,
+) -> tuple[int, int, int, int]:
     """Project one frame into ``data`` ``(K + 2, L, W)``.
 
     A (column, class) pair's voxels of this frame collect as bits of one uint64 in a hash table
@@ -433,7 +436,10 @@ def _update_kernel(
     structure labels that vote (``structure_bits``, rows Floor, Wall, Agent). Max evidence
     max-merges a pair's count of set bits into its class cell; votes evidence casts a vote per
     set bit (:func:`_cast_votes`). Every channel the frame writes is flagged in ``present``.
-    Returns the votes' pages in use and the table entries added.
+    Votes evidence also writes the votes it casts to ``cast_keys`` and ``cast_bits`` (the
+    structure rows' indices, then the classes' keys, with their voxel bits), so that the same
+    frame can cast them again without its pixels (:func:`_recast_votes`). Returns the votes'
+    pages in use, the table entries added, and the structure and class votes written.
     """
     H, W = semantic.shape
     K = data.shape[0] - 2
@@ -475,33 +481,64 @@ def _update_kernel(
             data[K, ci, cj] = count
         present[K] = True
         occupied_bits[col] = np.uint64(0)
-    added = 0
     for n in range(n_structure):
         index = structure_touched[n]
-        row, col = index // columns, index % columns
-        n_pages, more = _cast_votes(
-            page_of, records, n_pages, table, shift, data, present, col, row + (row >= CEILING_LABEL),
-            structure_bits[index], cap,
-        )  # fmt: skip
-        added += more
+        cast_keys[n], cast_bits[n] = index, structure_bits[index]
         structure_bits[index] = np.uint64(0)
     for n in range(n_touched):
         slot = touched[n]
         key = keys[slot]
         keys[slot] = -1
+        if votes:
+            cast_keys[n_structure + n], cast_bits[n_structure + n] = key, bits[slot]
+            continue
         ch = key % (K + 1)
         col = key // (K + 1)
-        if votes:
-            n_pages, more = _cast_votes(
-                page_of, records, n_pages, table, shift, data, present, col, ch + NUM_STRUCTURE_LABELS, bits[slot], cap
-            )
-            added += more
-            continue
         count = _bit_count(bits[slot], cap)
         ci, cj = col // Wm, col % Wm
         if data[ch, ci, cj] < count:
             data[ch, ci, cj] = count
         present[ch] = True
+    if not votes:
+        return n_pages, 0, 0, 0
+    n_pages, added = _recast_votes(
+        cast_keys, cast_bits, n_structure, n_touched, page_of, records, n_pages, table, shift, data, present, cap
+    )
+    return n_pages, added, n_structure, n_touched
+
+
+@njit(cache=True)
+def _recast_votes(
+    cast_keys: np.ndarray,
+    cast_bits: np.ndarray,
+    n_structure: int,
+    n_classes: int,
+    page_of: np.ndarray,
+    records: np.ndarray,
+    n_pages: int,
+    table: np.ndarray,
+    shift: np.uint64,
+    data: np.ndarray,
+    present: np.ndarray,
+    cap: int,
+) -> tuple[int, int]:
+    """Cast a frame's votes as :func:`_update_kernel` wrote them: ``n_structure`` structure rows'
+    voxel bits, then ``n_classes`` classes'. Returns the pages in use and the table entries added."""
+    K = data.shape[0] - 2
+    columns = data.shape[1] * data.shape[2]
+    added = 0
+    for n in range(n_structure):
+        row, col = cast_keys[n] // columns, cast_keys[n] % columns
+        n_pages, more = _cast_votes(
+            page_of, records, n_pages, table, shift, data, present, col, row + (row >= CEILING_LABEL), cast_bits[n], cap
+        )
+        added += more
+    for n in range(n_structure, n_structure + n_classes):
+        ch, col = cast_keys[n] % (K + 1), cast_keys[n] // (K + 1)
+        n_pages, more = _cast_votes(
+            page_of, records, n_pages, table, shift, data, present, col, ch + NUM_STRUCTURE_LABELS, cast_bits[n], cap
+        )
+        added += more
     return n_pages, added
 
 
@@ -536,6 +573,11 @@ def project_layers(
             ci, cj = _column(px, pz, bounds)
             out[layer, ci, cj] = 1
             pixels[label] += 1
+
+
+FRAMES_KEPT = {"max": 4096, "votes": 128}
+"""Frames a map remembers by evidence mode (:meth:`SemanticMap.update`): under max evidence a
+digest each, under votes the votes the frame cast (a few thousand entries of 16 bytes)."""
 
 
 def _next_power_of_two(n: int) -> int:
@@ -585,6 +627,12 @@ class SemanticMap:
         self._n_pages = 0
         self._votes = np.empty(0, dtype=np.uint64)
         self._entries = 0
+        self._cast_keys = np.empty(0, dtype=np.int64)
+        self._cast_bits = np.empty(0, dtype=np.uint64)
+        self._frames: Memo[tuple[np.ndarray, np.ndarray, int]] = Memo(FRAMES_KEPT[evidence])
+        """Frames projected before, by digest of the frame and pose: under max evidence a frame
+        again changes nothing (values only grow, and a max is idempotent), so it is skipped; under
+        votes it casts the votes it cast the first time (kept here), without its pixels."""
 
     @property
     def shape(self) -> tuple[int, int, int]:
@@ -645,6 +693,8 @@ class SemanticMap:
             self._bits = np.zeros(size, dtype=np.uint64)
             self._touched = np.empty(pixels, dtype=np.int64)
             self._structure_touched = np.empty(pixels if votes else 0, dtype=np.int64)
+            self._cast_keys = np.empty(pixels if votes else 0, dtype=np.int64)  # a pixel casts one vote at most
+            self._cast_bits = np.empty(pixels if votes else 0, dtype=np.uint64)
         if not self._occupied_bits.size:
             self._occupied_bits = np.zeros(columns, dtype=np.uint64)
             self._occupied_touched = np.empty(columns, dtype=np.int64)
@@ -672,10 +722,12 @@ class SemanticMap:
 
     @property
     def nbytes(self) -> int:
-        """Bytes the map's arrays hold (the map, the per-frame tables and the votes' state)."""
+        """Bytes the map's arrays hold (the map, the per-frame tables, the votes' state and the
+        votes of the frames it remembers)."""
         arrays = (self._data, self._keys, self._bits, self._touched, self._occupied_bits, self._occupied_touched)
         votes = (self._structure_bits, self._structure_touched, self._page_of, self._records, self._votes)
-        return sum(a.nbytes for a in arrays + votes)
+        cast = (self._cast_keys, self._cast_bits, *(a for k, b, _ in self._frames.values() for a in (k, b)))
+        return sum(a.nbytes for a in arrays + votes + cast)
 
     def update(
         self,
@@ -702,17 +754,30 @@ class SemanticMap:
         semantic, depth = check_frame(semantic, depth)
         H, W = semantic.shape
         pose = camera_pose(x, z, yaw, horizon, camera_height, W, H)
+        key = array_digest(semantic, depth, salt=tuple(float(v) for v in (x, z, yaw, horizon, camera_height)))
+        votes = self.evidence == "votes"
         self._scratch(H * W)
+        if key in self._frames:
+            cast_keys, cast_bits, n_structure = self._frames.get(key)  # type: ignore[misc]
+            if votes:
+                self._n_pages, added = _recast_votes(
+                    cast_keys, cast_bits, n_structure, len(cast_keys) - n_structure, self._page_of, self._records,
+                    self._n_pages, self._votes, self._shift(self._votes), self._data, self._present, self.cap,
+                )  # fmt: skip
+                self._entries += added
+            return
         cx, cy, cz = pose.position
-        self._n_pages, added = _update_kernel(
+        self._n_pages, added, n_structure, n_classes = _update_kernel(
             semantic, depth, pose.rotation, cx, cy, cz, pose.focal, self._bounds,
             OCCUPIED_MIN_HEIGHT, cy + OCCUPIED_HEADROOM, self.cap,
             self._keys, self._bits, self._touched, self._occupied_bits, self._occupied_touched,
-            self._data, self._present, self.evidence == "votes",
+            self._data, self._present, votes,
             self._structure_bits, self._structure_touched, self._page_of, self._records, self._n_pages,
-            self._votes, self._shift(self._votes),
+            self._votes, self._shift(self._votes), self._cast_keys, self._cast_bits,
         )  # fmt: skip
         self._entries += added
+        cast = n_structure + n_classes
+        self._frames.put(key, (self._cast_keys[:cast].copy(), self._cast_bits[:cast].copy(), n_structure))
 
     def _check_merge(self, other: SemanticMap | None) -> None:
         """Refuse a merge into a votes map, or from a map of another frame."""
@@ -751,6 +816,7 @@ class SemanticMap:
         for c in np.flatnonzero(self._present | first._present | second._present):
             np.maximum(first._data[c], second._data[c], out=self._data[c])
         self._present[:] = first._present | second._present
+        self._frames.clear()  # cells may have gone down: a frame seen before may raise them again
 
     def merge(self, other: SemanticMap | np.ndarray) -> None:
         """Merge another agent's map into this max map by element-wise max.
@@ -816,6 +882,7 @@ class SemanticMap:
         self._check_stack(stack)
         assign_max_blocks(self._data, stack, blocks, patch, channels)
         self._present[np.asarray(channels, dtype=np.int64)] = True
+        self._frames.clear()  # cells may have gone down
 
     def replace_blocks(
         self, stack: np.ndarray, member: int, array: np.ndarray, blocks: np.ndarray, patch: int, channels: np.ndarray
@@ -829,3 +896,4 @@ class SemanticMap:
         self._check_stack(stack)
         replace_blocks(self._data, stack, member, self._checked_array(array), blocks, patch, channels)
         self._present[np.asarray(channels, dtype=np.int64)] = True
+        self._frames.clear()  # cells may have gone down
