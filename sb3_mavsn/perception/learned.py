@@ -30,7 +30,8 @@ class LearnedSegmenter(Segmenter):
     :param meta: the training metadata stored beside its weights.
     :param memo: frames whose labels are kept for when the same frame comes again
         (:class:`~sb3_mavsn.perception.label_memo.LabelMemo`; 0 keeps none). The labels are the
-        same either way.
+        same either way, as long as ``net`` is not changed afterwards (a segmenter for other
+        weights is a new one: ``LearnedSegmenter(net, meta)``).
     """
 
     def __init__(self, net: RegionNet, meta: dict[str, object] | None = None, memo: int = DEFAULT_CAPACITY) -> None:
