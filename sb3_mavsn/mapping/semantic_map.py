@@ -253,8 +253,11 @@ def _column(px: float, pz: float, bounds: np.ndarray) -> tuple[int, int]:
 
 
 @njit(cache=True)
-def _insert(keys: np.ndarray, bits: np.ndarray, touched: np.ndarray, n_touched: int, key: int, h: int) -> int:
-    """Set voxel bit ``h`` of ``key`` in the open-addressing table; returns the new touched count."""
+def _insert(
+    keys: np.ndarray, bits: np.ndarray, touched: np.ndarray, n_touched: int, key: int, h: int
+) -> tuple[int, int]:
+    """Set voxel bit ``h`` of ``key`` in the open-addressing table; returns the key's slot and
+    the new touched count."""
     mask = keys.shape[0] - 1
     slot = (key * 2654435761) & mask
     while keys[slot] != -1 and keys[slot] != key:
@@ -265,7 +268,7 @@ def _insert(keys: np.ndarray, bits: np.ndarray, touched: np.ndarray, n_touched: 
         touched[n_touched] = slot
         n_touched += 1
     bits[slot] |= np.uint64(1) << np.uint64(h)
-    return n_touched
+    return slot, n_touched
 
 
 @njit(cache=True, inline="always")
@@ -448,6 +451,7 @@ def _update_kernel(
     n_touched = 0
     n_occupied = 0
     n_structure = 0
+    last_key, last_slot = -1, 0
     for i in range(H):
         for j in range(W):
             label = semantic[i, j]
@@ -461,7 +465,12 @@ def _update_kernel(
             h = min(max(int(py / VOXEL_HEIGHT), 0), NUM_HEIGHT_VOXELS - 1)
             col = ci * Wm + cj
             if label >= NUM_STRUCTURE_LABELS:
-                n_touched = _insert(keys, bits, touched, n_touched, col * (K + 1) + label - NUM_STRUCTURE_LABELS, h)
+                key = col * (K + 1) + label - NUM_STRUCTURE_LABELS
+                if key == last_key:  # neighbouring pixels mostly share a column and class: no probe
+                    bits[last_slot] |= np.uint64(1) << np.uint64(h)
+                else:
+                    last_slot, n_touched = _insert(keys, bits, touched, n_touched, key, h)
+                    last_key = key
             elif votes:
                 index = (label - (label > CEILING_LABEL)) * columns + col  # rows Floor, Wall, Agent
                 if structure_bits[index] == np.uint64(0):
