@@ -4,8 +4,8 @@ and a bounded store that keeps the most recently used entries (:class:`Memo`).
 Two 64-bit lanes run over the bytes eight at a time: a multiply-xorshift chain and a
 multiply-rotate sum. Each step of a lane is a bijection of its state for a given word, so two
 inputs of one length that differ in a single word always differ in both lanes; any other pair
-collides with a chance of about 2^-128. A 128 x 128 RGB-D frame takes about 10 us, a seventh of
-SHA-1 (these memos are not exposed to crafted inputs, so a cryptographic digest buys nothing).
+collides with a chance of about 2^-128. A 128 x 128 RGB-D frame takes about 35 us, half of
+SHA-1's 69 us (these memos are not exposed to crafted inputs, so a cryptographic digest buys nothing).
 """
 
 from __future__ import annotations

@@ -46,6 +46,7 @@ OCCLUSION_STEP = 0.05
 HEIGHT_FEATURES = slice(24, 27)
 """The descriptors that are heights: a region's mean, lowest and highest point (see :func:`region_graph`)."""
 NUM_RELATIONS = 3
+"""Edge kinds between adjacent regions: any neighbour, the neighbour below, the neighbour above."""
 MIN_BATCH_ROWS = 4
 """Fewest rows :meth:`RegionNet.predict` runs the network on (padding rows of zeros, no edges).
 
@@ -53,7 +54,6 @@ torch's CPU matrix products compute a row of one, two or three rows along other 
 four or more, whose values are the same bit for bit in any batch of four or more (measured for every
 batch size 4..400 at several offsets); so a frame's labels do not depend on which frames share its
 pass, which lets :class:`~sb3_mavsn.perception.learned.LearnedSegmenter` reuse them."""
-"""Edge kinds between adjacent regions: any neighbour, the neighbour below, the neighbour above."""
 CHROMA_TOLERANCE = 0.02
 """Largest log-chromaticity step inside one region (plus ``1 / (1 + brightness)`` for quantisation noise)."""
 DEPTH_TOLERANCE = 0.06
