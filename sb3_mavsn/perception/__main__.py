@@ -85,7 +85,13 @@ def _train(args: argparse.Namespace) -> int:
     )
     render_s = time.perf_counter() - start
     config = NetConfig(
-        NUM_LABELS, args.hidden, args.rounds, upright=args.upright, floor=args.floor, extents=args.extents
+        NUM_LABELS,
+        args.hidden,
+        args.rounds,
+        upright=args.upright,
+        floor=args.floor,
+        extents=args.extents,
+        message=args.message,
     )
     net, summary = train_regionnet(data, config, args.epochs, args.batch_frames, args.lr, args.seed, progress=True)
     meta: dict[str, object] = {
@@ -140,6 +146,12 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule)")
     train.add_argument("--hidden", type=_positive, default=256, help="width of the region embeddings")
     train.add_argument("--rounds", type=int, default=2, help="message-passing rounds between adjacent regions")
+    train.add_argument(
+        "--message",
+        type=_positive,
+        default=0,
+        help="width of the messages between adjacent regions (a projection of the embedding; default: the embedding)",
+    )
     train.add_argument("--seed", type=_seed, default=0)
     train.add_argument(
         "--scenes",

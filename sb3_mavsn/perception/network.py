@@ -87,6 +87,10 @@ class NetConfig:
         share of its boundary where a nearer region occludes it; without it the first
         :data:`BASE_FEATURES` (and :func:`region_graph` does not compute the others). Weights
         written before this option load with ``False``.
+    :param message: width of what a region sends its neighbours in a round (a linear projection of
+        its embedding); 0 sends the embedding itself. A round's mixing layer reads
+        ``hidden + NUM_RELATIONS * width`` inputs, most of a frame's cost, so a narrow message
+        pays for a wider embedding. Weights written before this option load with 0.
     """
 
     num_labels: int
@@ -95,11 +99,17 @@ class NetConfig:
     upright: bool = False
     floor: bool = False
     extents: bool = False
+    message: int = 0
 
     @property
     def num_features(self) -> int:
         """Descriptors per region the network reads."""
         return NUM_FEATURES if self.extents else BASE_FEATURES
+
+    @property
+    def message_width(self) -> int:
+        """Width of one relation's message: :attr:`message`, or :attr:`hidden` where it is 0."""
+        return self.message or self.hidden
 
     def to_dict(self) -> dict[str, object]:
         """Plain-type form for the weights file."""
@@ -119,10 +129,15 @@ class NetConfig:
                 bool(data.get("upright", False)),
                 bool(data.get("floor", False)),
                 bool(data.get("extents", False)),
+                int(data.get("message", 0)),  # type: ignore[call-overload]
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"architecture metadata is malformed: {exc!r}") from None
-        if min(config.num_labels, config.hidden) <= 0 or config.rounds < 0 or (config.floor and not config.upright):
+        if (
+            min(config.num_labels, config.hidden) <= 0
+            or min(config.rounds, config.message) < 0
+            or (config.floor and not config.upright)
+        ):
             raise ValueError(f"architecture metadata is malformed: {data!r}")
         return config
 
@@ -154,11 +169,12 @@ class RegionNet(nn.Module):
     def __init__(self, config: NetConfig) -> None:
         super().__init__()
         self.config = config
-        h, f = config.hidden, config.num_features
+        h, f, m = config.hidden, config.num_features, config.message_width
         self.register_buffer("feature_mean", torch.zeros(f))
         self.register_buffer("feature_std", torch.ones(f))
         self.embed = nn.Sequential(nn.Linear(f, h), nn.ReLU(), nn.Linear(h, h), nn.ReLU())
-        self.mix = nn.ModuleList(nn.Linear((1 + NUM_RELATIONS) * h, h) for _ in range(config.rounds))
+        self.mix = nn.ModuleList(nn.Linear(h + NUM_RELATIONS * m, h) for _ in range(config.rounds))
+        self.send = nn.ModuleList(nn.Linear(h, m) for _ in range(config.rounds if config.message else 0))
         self.classifier = nn.Linear(h, config.num_labels)
 
     def set_normalisation(self, features: np.ndarray) -> None:
@@ -171,10 +187,11 @@ class RegionNet(nn.Module):
         """Logits ``(R, num_labels)`` for :class:`RegionGraph` arrays as tensors."""
         e = self.embed((features - self.feature_mean) / self.feature_std)
         src, dst = edges[:, 0], edges[:, 1]
-        r, h = e.shape
-        for layer in self.mix:
-            sent = (e[dst].unsqueeze(1) * weights.unsqueeze(2)).reshape(-1, NUM_RELATIONS * h)
-            messages = e.new_zeros(r, NUM_RELATIONS * h).index_add_(0, src, sent)
+        r, m = len(e), self.config.message_width
+        for k, layer in enumerate(self.mix):
+            said = self.send[k](e) if self.config.message else e
+            sent = (said[dst].unsqueeze(1) * weights.unsqueeze(2)).reshape(-1, NUM_RELATIONS * m)
+            messages = e.new_zeros(r, NUM_RELATIONS * m).index_add_(0, src, sent)
             e = e + torch.relu(layer(torch.cat([e, messages], dim=1)))
         return self.classifier(e)
 

@@ -324,3 +324,43 @@ def test_views_carry_their_camera_height_and_no_other_segmenter_is_shipped(view:
     with pytest.raises(ValueError, match="learned-v9"):
         LearnedSegmenter.shipped("learned-v9")
     assert LearnedSegmenter.shipped("learned") is LearnedSegmenter.from_file()
+
+
+def test_a_narrow_message_network_sends_a_projection_along_edges_only(test_frames: dict[str, Frames]) -> None:
+    old = NetConfig.from_dict({"num_labels": NUM_LABELS, "hidden": 8, "rounds": 2})
+    assert old.message == 0 and old.message_width == 8 and len(RegionNet(old).send) == 0
+    with pytest.raises(ValueError, match="malformed"):
+        NetConfig.from_dict({"num_labels": NUM_LABELS, "hidden": 8, "rounds": 2, "message": -1})
+    torch.manual_seed(0)
+    net = RegionNet(NetConfig(NUM_LABELS, hidden=8, rounds=2, message=3)).eval()
+    assert [layer.out_features for layer in net.send] == [3, 3]
+    assert [layer.in_features for layer in net.mix] == [8 + NUM_RELATIONS * 3] * 2
+    frames = test_frames["rooms"]
+    graph = region_graph(frames.rgb[:2], frames.depth[:2])
+    first = int(graph.regions[1].min())  # frame 1's regions follow frame 0's
+    src, dst = graph.edges[:, 0], graph.edges[:, 1]
+    region = int(src[src < first][0])  # a region of frame 0 with a neighbour
+    neighbour = int(dst[src == region][0])
+    stranger = first + 1  # a region of frame 1
+    features = torch.from_numpy(graph.features)
+    edges, weights = torch.from_numpy(graph.edges), torch.from_numpy(graph.weights)
+
+    def logits_with(changed_region: int) -> torch.Tensor:
+        changed = features.clone()
+        changed[changed_region] += 2.0
+        with torch.no_grad():
+            return net(changed, edges, weights)[region]
+
+    with torch.no_grad():
+        base = net(features, edges, weights)[region]
+    assert not torch.equal(base, logits_with(neighbour))  # messages flow along an edge
+    assert torch.equal(base, logits_with(stranger))  # and nowhere else
+
+
+def test_train_cli_writes_a_narrow_message_network(tmp_path) -> None:
+    out = tmp_path / "narrow.pt"
+    assert main(["train", "--frames", "8", "--epochs", "1", "--hidden", "16", "--message", "4", "--out", str(out)]) == 0
+    config = LearnedSegmenter.from_file(out).net.config
+    assert (config.hidden, config.message) == (16, 4)
+    with pytest.raises(SystemExit):
+        main(["train", "--frames", "8", "--message", "0", "--out", str(out)])
