@@ -68,7 +68,7 @@ def _perception() -> dict:
     from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS
 
     rooms, apartments = nearest_colour_miou("rooms"), nearest_colour_miou("apartments")
-    v2, v3 = LEARNED_WEIGHTS["learned-v2"], LEARNED_WEIGHTS["learned-v3"]
+    v2, v3, v4 = LEARNED_WEIGHTS["learned-v2"], LEARNED_WEIGHTS["learned-v3"], LEARNED_WEIGHTS["learned-v4"]
     return {
         "segmenter_ms": round(segmenter_ms(), 3),
         "mapping_ms": round(mapping_ms(), 3),
@@ -78,6 +78,8 @@ def _perception() -> dict:
         "miou_v2_apartments": round(learned_miou("apartments", weights=v2), 4),
         "miou_v3_rooms": round(learned_miou("rooms", weights=v3), 4),
         "miou_v3_apartments": round(learned_miou("apartments", weights=v3), 4),
+        "miou_v4_rooms": round(learned_miou("rooms", weights=v4), 4),
+        "miou_v4_apartments": round(learned_miou("apartments", weights=v4), 4),
         "nearest_colour_miou": round((rooms + apartments) / 2, 4),
         "nearest_colour_miou_rooms": round(rooms, 4),
         "nearest_colour_miou_apartments": round(apartments, 4),
