@@ -9,7 +9,7 @@ import torch
 from sb3_mavsn.perception.frames import Frames, sample_frames
 from sb3_mavsn.perception.label_memo import LabelMemo, frame_key
 from sb3_mavsn.perception.learned import LearnedSegmenter
-from sb3_mavsn.perception.network import MIN_BATCH_ROWS, region_graph
+from sb3_mavsn.perception.network import MIN_BATCH_ROWS, RegionGraph, region_graph
 from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS
 from sb3_mavsn.testing import random_episode
 
@@ -26,7 +26,7 @@ def _plain_frame(frames: Frames) -> tuple[np.ndarray, np.ndarray]:
     return rgb, depth
 
 
-@pytest.mark.parametrize("name", ["learned", "learned-v3"])
+@pytest.mark.parametrize("name", ["learned", "learned-v3", "learned-v4"])
 def test_memo_labels_equal_fresh_ones_in_any_batch(name: str, frames: Frames) -> None:
     fresh = LearnedSegmenter.from_file(LEARNED_WEIGHTS[name])
     fresh = LearnedSegmenter(fresh.net, fresh.meta, memo=0)
@@ -51,16 +51,21 @@ def test_memo_labels_equal_fresh_ones_in_any_batch(name: str, frames: Frames) ->
     assert (memo.memo.hits, len(memo.memo)) == (9, 7)
 
 
-def test_a_frames_logits_are_the_same_alone_and_beside_others(frames: Frames) -> None:
-    net = LearnedSegmenter.from_file().net
+@pytest.mark.parametrize("name", ["learned", "learned-v4"])  # messages as wide as the embedding, and narrow ones
+def test_a_frames_logits_are_the_same_alone_and_beside_others(name: str, frames: Frames) -> None:
+    net = LearnedSegmenter.shipped(name).net
+    config = net.config
+
+    def graph(rgb: np.ndarray, depth: np.ndarray) -> RegionGraph:
+        n = len(rgb)
+        heights = np.full(n, 0.9) if config.floor else None
+        return region_graph(rgb, depth, frames.horizon[:n], heights, config.extents)
+
     plain_rgb, plain_depth = _plain_frame(frames)
     for rgb, depth in ((plain_rgb, plain_depth), (frames.rgb[:1], frames.depth[:1])):
-        alone = net.graph_logits(region_graph(rgb, depth, frames.horizon[:1]))
-        both = net.graph_logits(
-            region_graph(
-                np.concatenate([rgb, frames.rgb[1:3]]), np.concatenate([depth, frames.depth[1:3]]), frames.horizon[:3]
-            )
-        )
+        alone = net.graph_logits(graph(rgb, depth))
+        beside = np.concatenate([rgb, frames.rgb[1:3]]), np.concatenate([depth, frames.depth[1:3]])
+        both = net.graph_logits(graph(*beside))
         assert torch.equal(alone, both[: len(alone)])
 
 
