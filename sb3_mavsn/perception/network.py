@@ -14,8 +14,9 @@ much cheaper:
    and texture statistics, metric size from depth, image position, camera-frame height), or
    :data:`NUM_FEATURES` with exact extents and occlusion (:attr:`NetConfig.extents`);
    an MLP embeds them, rounds of message passing mix in the embeddings of adjacent regions
-   (all neighbours, the ones below -- what an object stands on -- and the ones above), and a
-   linear layer gives per-region logits. Every pixel takes its region's label.
+   (all neighbours, the ones below -- what an object stands on -- and the ones above; or a
+   narrow projection of them, :attr:`NetConfig.message`), and a linear layer gives per-region
+   logits. Every pixel takes its region's label.
 
 The network therefore reads depth as well as colour (the agents are RGB-D; the paper
 segments RGB alone).
