@@ -59,6 +59,12 @@ def _miniworld() -> dict:
     }
 
 
+def _miou_key(segmenter: str, family: str) -> str:
+    """``miou_rooms`` for the ``"learned"`` segmenter, ``miou_v2_rooms`` for ``"learned-v2"``, ..."""
+    version = segmenter.removeprefix("learned").lstrip("-")
+    return f"miou_{version}_{family}" if version else f"miou_{family}"
+
+
 def _perception() -> dict:
     from sb3_mavsn.benchmarks.mapping import map_occupied_iou, mapping_ms
     from sb3_mavsn.comm.autoencoder import compression_ratio
@@ -68,18 +74,15 @@ def _perception() -> dict:
     from sb3_mavsn.perception.segmenters import LEARNED_WEIGHTS
 
     rooms, apartments = nearest_colour_miou("rooms"), nearest_colour_miou("apartments")
-    v2, v3, v4 = LEARNED_WEIGHTS["learned-v2"], LEARNED_WEIGHTS["learned-v3"], LEARNED_WEIGHTS["learned-v4"]
+    learned = {
+        _miou_key(name, family): round(learned_miou(family, weights=path), 4)
+        for name, path in LEARNED_WEIGHTS.items()
+        for family in ("rooms", "apartments")
+    }
     return {
         "segmenter_ms": round(segmenter_ms(), 3),
         "mapping_ms": round(mapping_ms(), 3),
-        "miou_rooms": round(learned_miou("rooms"), 4),
-        "miou_apartments": round(learned_miou("apartments"), 4),
-        "miou_v2_rooms": round(learned_miou("rooms", weights=v2), 4),
-        "miou_v2_apartments": round(learned_miou("apartments", weights=v2), 4),
-        "miou_v3_rooms": round(learned_miou("rooms", weights=v3), 4),
-        "miou_v3_apartments": round(learned_miou("apartments", weights=v3), 4),
-        "miou_v4_rooms": round(learned_miou("rooms", weights=v4), 4),
-        "miou_v4_apartments": round(learned_miou("apartments", weights=v4), 4),
+        **learned,
         "nearest_colour_miou": round((rooms + apartments) / 2, 4),
         "nearest_colour_miou_rooms": round(rooms, 4),
         "nearest_colour_miou_apartments": round(apartments, 4),
