@@ -82,6 +82,7 @@ def _train(args: argparse.Namespace) -> int:
         upright=args.upright,
         floor=args.floor,
         extents=args.extents,
+        workers=args.workers,
     )
     render_s = time.perf_counter() - start
     config = NetConfig(
@@ -103,6 +104,7 @@ def _train(args: argparse.Namespace) -> int:
         "split": args.scenes,
         "agents_in_view": args.agents_in_view,
         "threads": args.threads,
+        "render_workers": args.workers,
         "render_seconds": round(render_s, 1),
         "wall_seconds": round(time.perf_counter() - start, 1),
         "command": "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv),
@@ -178,6 +180,12 @@ def main(argv: list[str] | None = None) -> int:
         help="the network also reads each region's exact lateral and forward extents and its occluded boundary share",
     )
     train.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    train.add_argument(
+        "--workers",
+        type=_positive,
+        default=1,
+        help="processes that render the training frames (the frames are the same for any number)",
+    )
     train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")

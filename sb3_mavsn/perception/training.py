@@ -16,8 +16,10 @@ are not drowned out, while big regions still weigh more than specks.
 from __future__ import annotations
 
 import math
+import multiprocessing
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -28,6 +30,7 @@ from tqdm import tqdm
 from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE, sample_frames
 from sb3_mavsn.perception.network import NetConfig, RegionNet, region_graph
 from sb3_mavsn.perception.scores import confusion
+from sb3_mavsn.processes import one_torch_thread
 from sb3_mavsn.scenes.families import FAMILIES, GENERATED, family_spec
 from sb3_mavsn.world.labels import NUM_LABELS
 
@@ -46,6 +49,11 @@ TEST_FRAMES = 3000
 """Test frames per family of the scoring protocol. Small classes cover only a few pixels of a
 frame, so fewer frames give a noisy mIoU: at 150 frames its spread over frame seeds was 0.02
 (rooms, ``learned-v2``), at 3,000 about 0.005 (the model card's "Scoring protocol")."""
+
+
+_Chunk = tuple[str, str, int, int, int, tuple[int, float, bool, bool, bool]]
+"""One chunk of :func:`gather_graphs`: ``family, split, frames, frame seed, first frame`` and
+``(resolution, agents_in_view, upright, floor, extents)``."""
 
 
 @dataclass(frozen=True)
@@ -94,6 +102,34 @@ class GraphSet:
         )
 
 
+def _chunk_graphs(job: _Chunk) -> tuple[np.ndarray, ...]:
+    """Render one chunk of frames and reduce it to ``features, labels, areas, edges, weights``
+    and the region and edge count of each frame (module level, so that worker processes can run it)."""
+    family, split, m, frame_seed, start, (resolution, agents_in_view, upright, floor, extents) = job
+    first = start // GENERATED_FRAMES_PER_SCENE
+    frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view, first_scene=first)
+    graph = region_graph(
+        frames.rgb,
+        frames.depth,
+        frames.horizon if upright else None,
+        frames.camera_heights if floor else None,
+        extents,
+    )
+    votes = np.bincount(
+        graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
+    ).reshape(graph.num_regions, NUM_LABELS)
+    frame_of_region = graph.regions[:, 0, 0]  # each frame's first id
+    return (
+        graph.features,
+        votes.argmax(axis=1),
+        votes.sum(axis=1).astype(np.float32),
+        graph.edges,
+        graph.weights,
+        np.diff(np.append(frame_of_region, graph.num_regions)),
+        np.bincount(np.searchsorted(frame_of_region, graph.edges[:, 0], side="right") - 1, minlength=m),
+    )
+
+
 def gather_graphs(
     count: int,
     split: str = "train",
@@ -104,6 +140,7 @@ def gather_graphs(
     upright: bool = False,
     floor: bool = False,
     extents: bool = False,
+    workers: int = 1,
 ) -> GraphSet:
     """Region graphs of ``count`` frames of ``split`` scenes, half from each family
     (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
@@ -111,9 +148,13 @@ def gather_graphs(
     and occlusion descriptors, see :class:`~sb3_mavsn.perception.network.NetConfig`).
 
     :param split: ``"train"`` or ``"generated"`` (``"test"`` works too, for scoring).
+    :param workers: processes that render and reduce chunks of frames; every chunk has its own
+        seed and the chunks are joined in order, so the set is the same for any ``workers``.
     :raises ValueError: if ``count`` is below the number of families, reaches the held-out
-        generated scenes (:data:`HELD_OUT_SCENES`), or for a bad split.
+        generated scenes (:data:`HELD_OUT_SCENES`), for a bad split or ``workers`` below 1.
     """
+    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+        raise ValueError(f"workers is {workers!r}; expected a positive integer")
     if count < len(FAMILIES):
         raise ValueError(f"frames is {count!r}; expected at least {len(FAMILIES)} (one per family)")
     most = len(FAMILIES) * GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES
@@ -122,8 +163,7 @@ def gather_graphs(
             f"frames is {count!r}; expected at most {most} from generated scenes, which would reach the "
             f"held-out scenes from {HELD_OUT_SCENES} on"
         )
-    parts: list[tuple[np.ndarray, ...]] = []
-    bar = tqdm(total=count, desc="render frames", unit="frame", disable=not progress)
+    jobs: list[_Chunk] = []
     for k, family in enumerate(sorted(FAMILIES)):
         share = count // len(FAMILIES) + int(k < count % len(FAMILIES))
         if split == GENERATED:
@@ -131,34 +171,20 @@ def gather_graphs(
         else:
             chunk = FRAMES_PER_SCENE_CHUNK * len(family_spec(family).split(split))
         for c, start in enumerate(range(0, share, chunk)):
-            m = min(chunk, share - start)
-            frame_seed = seed * 1_000_003 + k * 10_007 + c
-            first = start // GENERATED_FRAMES_PER_SCENE
-            frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view, first_scene=first)
-            graph = region_graph(
-                frames.rgb,
-                frames.depth,
-                frames.horizon if upright else None,
-                frames.camera_heights if floor else None,
-                extents,
-            )
-            votes = np.bincount(
-                graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
-            ).reshape(graph.num_regions, NUM_LABELS)
-            frame_of_region = graph.regions[:, 0, 0]  # each frame's first id
-            parts.append(
-                (
-                    graph.features,
-                    votes.argmax(axis=1),
-                    votes.sum(axis=1).astype(np.float32),
-                    graph.edges,
-                    graph.weights,
-                    np.diff(np.append(frame_of_region, graph.num_regions)),
-                    np.bincount(np.searchsorted(frame_of_region, graph.edges[:, 0], side="right") - 1, minlength=m),
-                )
-            )
-            bar.update(m)
-    bar.close()
+            settings = (resolution, agents_in_view, upright, floor, extents)
+            jobs.append((family, split, min(chunk, share - start), seed * 1_000_003 + k * 10_007 + c, start, settings))
+    parts: list[tuple[np.ndarray, ...]] = []
+    with tqdm(total=count, desc="render frames", unit="frame", disable=not progress) as bar:
+        if workers == 1:
+            for job in jobs:
+                parts.append(_chunk_graphs(job))
+                bar.update(job[2])
+        else:
+            context = multiprocessing.get_context("spawn")
+            with ProcessPoolExecutor(workers, mp_context=context, initializer=one_torch_thread) as pool:
+                for job, part in zip(jobs, pool.map(_chunk_graphs, jobs), strict=True):  # in chunk order
+                    parts.append(part)
+                    bar.update(job[2])
     region_counts = np.concatenate([p[5] for p in parts])
     edge_counts = np.concatenate([p[6] for p in parts])
     offsets = np.repeat(np.cumsum([0] + [len(p[0]) for p in parts[:-1]]), [len(p[3]) for p in parts])

@@ -97,3 +97,14 @@ def test_eval_scores_held_out_generated_scenes_that_training_cannot_reach(tmp_pa
         assert "-1 is not a seed" in capsys.readouterr().err
     with pytest.raises(ValueError, match="held-out scenes"):
         gather_graphs(2 * GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES + 1, "generated")
+
+
+def test_rendering_in_worker_processes_gives_the_same_region_graphs() -> None:
+    settings = {"split": "train", "seed": 3, "resolution": 32, "upright": True, "floor": True, "extents": True}
+    alone = gather_graphs(6, **settings)
+    shared = gather_graphs(6, workers=2, **settings)
+    for field in ("features", "labels", "areas", "edges", "weights", "region_start", "edge_start"):
+        assert np.array_equal(getattr(alone, field), getattr(shared, field)), field
+    assert alone.num_frames == 6 and (alone.upright, alone.floor, alone.extents) == (True, True, True)
+    with pytest.raises(ValueError, match="workers is 0; expected a positive integer"):
+        gather_graphs(6, workers=0)
