@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import json
 import sys
 from collections.abc import Callable, Mapping, Sequence
@@ -38,3 +39,27 @@ def set_flags(options: Mapping[str, object]) -> str:
     (JSON for values other than text; empty without options)."""
     words = [f"{key}={v if isinstance(v, str) else json.dumps(v, separators=(',', ':'))}" for key, v in options.items()]
     return " --set " + " ".join(words) if words else ""
+
+
+def integer(text: str, expected: str) -> int:
+    """``text`` as an integer, else an argparse error naming it and ``expected``."""
+    try:
+        return int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer; expected {expected}") from None
+
+
+def positive_int(text: str) -> int:
+    """An argparse ``type``: an integer of at least 1, else an error naming the text."""
+    value = integer(text, "a positive integer")
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
+    return value
+
+
+def non_negative_int(text: str) -> int:
+    """An argparse ``type``: an integer of at least 0, else an error naming the text."""
+    value = integer(text, "an integer >= 0")
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"{value} is negative; expected an integer >= 0")
+    return value

@@ -11,6 +11,8 @@ import pytest
 
 from sb3_mavsn.bench import main as bench_main
 from sb3_mavsn.cli import run_cli
+from sb3_mavsn.comm.__main__ import main as comm_main
+from sb3_mavsn.perception.__main__ import main as perception_main
 from sb3_mavsn.scenes.__main__ import main as scenes_main
 from sb3_mavsn.scenes.__main__ import summary
 
@@ -61,3 +63,21 @@ def test_module_entry_point_runs() -> None:
         check=False,
     )
     assert proc.returncode == 2 and "-1" in proc.stderr and "Traceback" not in proc.stderr
+
+
+@pytest.mark.parametrize(
+    ("main", "argv", "named"),
+    [
+        (perception_main, ["train", "--frames", "many"], "'many' is not an integer; expected a positive integer"),
+        (perception_main, ["train", "--workers", "0"], "0 is not a positive integer"),
+        (perception_main, ["eval", "--seed", "1.5"], "'1.5' is not an integer; expected a seed"),
+        (perception_main, ["train", "--agents-in-view", "half"], "'half' is not a number"),
+        (comm_main, ["train", "--steps", "x"], "'x' is not an integer; expected a positive integer"),
+    ],
+)
+def test_bad_numbers_on_the_command_line_name_the_text_and_what_was_expected(
+    main, argv: list[str], named: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit):
+        main(argv)
+    assert named in capsys.readouterr().err

@@ -21,24 +21,10 @@ import time
 import torch
 
 from sb3_mavsn.atomic import atomic_write_bytes
-from sb3_mavsn.cli import run_cli
+from sb3_mavsn.cli import non_negative_int, positive_int, run_cli
 from sb3_mavsn.comm.autoencoder import DEFAULT_WEIGHTS, FRAME_SHAPE, PATCH, CodecConfig, MapCodec, save_weights
 from sb3_mavsn.comm.dataset import choose_scenes
 from sb3_mavsn.comm.training import EVAL_SCENES, TrainConfig, eval_maps, evaluate, train
-
-
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
-    return value
-
-
-def _non_negative(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"{value} is negative")
-    return value
 
 
 def _scores_table(scores: dict) -> str:
@@ -132,27 +118,27 @@ def main(argv: list[str] | None = None) -> int:
     sub = parser.add_subparsers(dest="command", required=True)
     tr = sub.add_parser("train", help="pretrain the map autoencoder from scratch")
     defaults, codec_defaults = TrainConfig(), CodecConfig()
-    tr.add_argument("--scenes", type=_positive, default=defaults.scenes, help="training scenes (half rooms)")
-    tr.add_argument("--steps", type=_positive, default=defaults.steps, help="optimiser steps")
-    tr.add_argument("--views", type=_positive, default=defaults.views, help="single-view maps per scene")
-    tr.add_argument("--walks", type=_non_negative, default=defaults.walks, help="random walks per scene")
-    tr.add_argument("--walk-steps", type=_positive, default=defaults.walk_steps, help="steps per walk")
-    tr.add_argument("--batch-size", type=_positive, default=defaults.batch, help="blocks per step")
+    tr.add_argument("--scenes", type=positive_int, default=defaults.scenes, help="training scenes (half rooms)")
+    tr.add_argument("--steps", type=positive_int, default=defaults.steps, help="optimiser steps")
+    tr.add_argument("--views", type=positive_int, default=defaults.views, help="single-view maps per scene")
+    tr.add_argument("--walks", type=non_negative_int, default=defaults.walks, help="random walks per scene")
+    tr.add_argument("--walk-steps", type=positive_int, default=defaults.walk_steps, help="steps per walk")
+    tr.add_argument("--batch-size", type=positive_int, default=defaults.batch, help="blocks per step")
     tr.add_argument("--lr", type=float, default=defaults.lr, help="initial learning rate (cosine decay)")
     tr.add_argument("--seed", type=int, default=defaults.seed)
     tr.add_argument("--class-weight", type=float, default=defaults.class_weight, help="loss weight of class cells")
-    tr.add_argument("--hidden", type=_positive, default=codec_defaults.hidden, help="channels of the first conv")
-    tr.add_argument("--width", type=_positive, default=codec_defaults.width, help="channels of the second conv")
-    tr.add_argument("--code", type=_positive, default=codec_defaults.code, help="int8 message numbers per block")
-    tr.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    tr.add_argument("--hidden", type=positive_int, default=codec_defaults.hidden, help="channels of the first conv")
+    tr.add_argument("--width", type=positive_int, default=codec_defaults.width, help="channels of the second conv")
+    tr.add_argument("--code", type=positive_int, default=codec_defaults.code, help="int8 message numbers per block")
+    tr.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     tr.add_argument("--out", default="autoencoder.pt", help="weights file to write")
     tr.add_argument("--card", help="also score on TEST scenes and write this model card (Markdown)")
-    tr.add_argument("--eval-scenes", type=_positive, default=EVAL_SCENES, help="TEST scenes for --card")
+    tr.add_argument("--eval-scenes", type=positive_int, default=EVAL_SCENES, help="TEST scenes for --card")
     tr.add_argument("--quiet", action="store_true", help="no progress bars")
     ev = sub.add_parser("eval", help="autoencoder IoU and compression ratio on TEST scenes")
     ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
-    ev.add_argument("--scenes", type=_positive, default=EVAL_SCENES, help="TEST scenes to draw maps from")
-    ev.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    ev.add_argument("--scenes", type=positive_int, default=EVAL_SCENES, help="TEST scenes to draw maps from")
+    ev.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     ev.add_argument("--json", action="store_true", help="print one JSON object")
     args = parser.parse_args(argv)
     args.argv = argv

@@ -25,7 +25,7 @@ import time
 import numpy as np
 import torch
 
-from sb3_mavsn.cli import run_cli
+from sb3_mavsn.cli import integer, positive_int, run_cli
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, save_weights
@@ -42,15 +42,8 @@ from sb3_mavsn.scenes.families import FAMILIES, GENERATED
 from sb3_mavsn.world.labels import CATALOG_DIGEST, LABEL_NAMES, NUM_LABELS
 
 
-def _positive(text: str) -> int:
-    value = int(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"{value} is not a positive integer")
-    return value
-
-
 def _seed(text: str) -> int:
-    value = int(text)
+    value = integer(text, "a seed (an integer >= 0)")
     if value < 0:
         raise argparse.ArgumentTypeError(f"{value} is not a seed; expected an integer >= 0 (frame seeds)")
     return value
@@ -60,7 +53,10 @@ AGENTS_HELP = "share of frames that show other agents (the Agent label)"
 
 
 def _probability(text: str) -> float:
-    value = float(text)
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number; expected a probability in 0..1") from None
     if not 0.0 <= value <= 1.0:
         raise argparse.ArgumentTypeError(f"{value} is not a probability in 0..1")
     return value
@@ -142,15 +138,15 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.perception", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     train = sub.add_parser("train", help="train the learned segmenter from scratch")
-    train.add_argument("--frames", type=_positive, default=40_000, help="training frames, half per family")
-    train.add_argument("--epochs", type=_positive, default=20)
-    train.add_argument("--batch-frames", type=_positive, default=64, help="frames per optimisation step")
+    train.add_argument("--frames", type=positive_int, default=40_000, help="training frames, half per family")
+    train.add_argument("--epochs", type=positive_int, default=20)
+    train.add_argument("--batch-frames", type=positive_int, default=64, help="frames per optimisation step")
     train.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule)")
-    train.add_argument("--hidden", type=_positive, default=256, help="width of the region embeddings")
+    train.add_argument("--hidden", type=positive_int, default=256, help="width of the region embeddings")
     train.add_argument("--rounds", type=int, default=2, help="message-passing rounds between adjacent regions")
     train.add_argument(
         "--message",
-        type=_positive,
+        type=positive_int,
         default=0,
         help="width of the messages between adjacent regions (a projection of the embedding; default: the embedding)",
     )
@@ -161,7 +157,7 @@ def main(argv: list[str] | None = None) -> int:
         default="train",
         help="frames from the families' training scenes, or from generated scenes outside every train and test scene",
     )
-    train.add_argument("--resolution", type=_positive, default=128, help="frame side in pixels")
+    train.add_argument("--resolution", type=positive_int, default=128, help="frame side in pixels")
     train.add_argument(
         "--flat",
         dest="upright",
@@ -179,10 +175,10 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="the network also reads each region's exact lateral and forward extents and its occluded boundary share",
     )
-    train.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    train.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     train.add_argument(
         "--workers",
-        type=_positive,
+        type=positive_int,
         default=1,
         help="processes that render the training frames (the frames are the same for any number)",
     )
@@ -190,14 +186,14 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")
     ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
-    ev.add_argument("--frames", type=_positive, default=TEST_FRAMES, help="test frames per family")
+    ev.add_argument("--frames", type=positive_int, default=TEST_FRAMES, help="test frames per family")
     ev.add_argument("--seed", type=_seed, default=1, help="frame seed")
     ev.add_argument(
         "--held-out",
         action="store_true",
         help=f"frames of generated scenes {HELD_OUT_SCENES} and on (no training reaches them), for choosing weights",
     )
-    ev.add_argument("--threads", type=_positive, default=1, help="torch CPU threads")
+    ev.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     ev.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     ev.add_argument("--no-baseline", dest="baseline", action="store_false", help="skip the nearest-colour figure")
     args = parser.parse_args(argv)
