@@ -25,7 +25,7 @@ import time
 import numpy as np
 import torch
 
-from sb3_mavsn.cli import integer, positive_int, run_cli
+from sb3_mavsn.cli import integer, parse_options, positive_int, run_cli
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, save_weights
@@ -34,6 +34,7 @@ from sb3_mavsn.perception.training import (
     AGENTS_IN_VIEW,
     HELD_OUT_SCENES,
     TEST_FRAMES,
+    family_frames,
     gather_graphs,
     test_confusion,
     train_regionnet,
@@ -66,6 +67,7 @@ def _train(args: argparse.Namespace) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
+    shares = parse_options(args.share) if args.share else None
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     data = gather_graphs(
@@ -79,6 +81,7 @@ def _train(args: argparse.Namespace) -> int:
         floor=args.floor,
         extents=args.extents,
         workers=args.workers,
+        shares=shares,
     )
     render_s = time.perf_counter() - start
     config = NetConfig(
@@ -101,6 +104,7 @@ def _train(args: argparse.Namespace) -> int:
         "agents_in_view": args.agents_in_view,
         "threads": args.threads,
         "render_workers": args.workers,
+        "family_frames": family_frames(args.frames, shares),
         "render_seconds": round(render_s, 1),
         "wall_seconds": round(time.perf_counter() - start, 1),
         "command": "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv),
@@ -183,6 +187,12 @@ def main(argv: list[str] | None = None) -> int:
         help="processes that render the training frames (the frames are the same for any number)",
     )
     train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
+    train.add_argument(
+        "--share",
+        nargs="+",
+        metavar="FAMILY=FRACTION",
+        help="each family's share of the training frames, e.g. apartments=0.7 rooms=0.3 (default: half each)",
+    )
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")
     ev.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import math
 import multiprocessing
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
@@ -130,6 +130,32 @@ def _chunk_graphs(job: _Chunk) -> tuple[np.ndarray, ...]:
     )
 
 
+def family_frames(count: int, shares: Mapping[str, float] | None = None) -> dict[str, int]:
+    """Frames of each family out of ``count``: ``shares`` (family -> fraction, summing to 1) rounded
+    down, the rest to the last family in name order; without shares an equal split, the extra
+    frames to the first families.
+
+    :raises ValueError: for shares that name other families, are not positive or do not sum to 1,
+        or a family left without a frame.
+    """
+    families = sorted(FAMILIES)
+    if shares is None:
+        frames_of = {f: count // len(families) + int(k < count % len(families)) for k, f in enumerate(families)}
+    else:
+        if sorted(shares) != families:
+            raise ValueError(f"shares name {sorted(shares)!r}; expected one share for each of {families!r}")
+        bad = {f: v for f, v in shares.items() if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0}
+        if bad:
+            raise ValueError(f"shares {bad!r}; expected positive fractions")
+        if not math.isclose(sum(shares.values()), 1.0, abs_tol=1e-9):
+            raise ValueError(f"shares {dict(shares)!r} sum to {sum(shares.values())}; expected 1")
+        frames_of = {f: math.floor(count * shares[f]) for f in families[:-1]}
+        frames_of[families[-1]] = count - sum(frames_of.values())
+    if min(frames_of.values()) < 1:
+        raise ValueError(f"frames is {count!r}, {frames_of} a family; expected at least one frame for each family")
+    return frames_of
+
+
 def gather_graphs(
     count: int,
     split: str = "train",
@@ -141,31 +167,32 @@ def gather_graphs(
     floor: bool = False,
     extents: bool = False,
     workers: int = 1,
+    shares: Mapping[str, float] | None = None,
 ) -> GraphSet:
-    """Region graphs of ``count`` frames of ``split`` scenes, half from each family
-    (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
+    """Region graphs of ``count`` frames of ``split`` scenes, half from each family unless ``shares``
+    say otherwise (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
     heights along the world's vertical, ``floor``: above the floor and ``extents``: the extent
     and occlusion descriptors, see :class:`~sb3_mavsn.perception.network.NetConfig`).
 
     :param split: ``"train"`` or ``"generated"`` (``"test"`` works too, for scoring).
     :param workers: processes that render and reduce chunks of frames; every chunk has its own
         seed and the chunks are joined in order, so the set is the same for any ``workers``.
-    :raises ValueError: if ``count`` is below the number of families, reaches the held-out
-        generated scenes (:data:`HELD_OUT_SCENES`), for a bad split or ``workers`` below 1.
+    :param shares: each family's share of the frames (:func:`family_frames`); default equal.
+    :raises ValueError: if a family gets no frame or reaches the held-out generated scenes
+        (:data:`HELD_OUT_SCENES`), for bad shares, a bad split or ``workers`` below 1.
     """
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
         raise ValueError(f"workers is {workers!r}; expected a positive integer")
-    if count < len(FAMILIES):
-        raise ValueError(f"frames is {count!r}; expected at least {len(FAMILIES)} (one per family)")
-    most = len(FAMILIES) * GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES
-    if split == GENERATED and count > most:
+    frames_of = family_frames(count, shares)
+    most = GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES
+    if split == GENERATED and max(frames_of.values()) > most:
         raise ValueError(
-            f"frames is {count!r}; expected at most {most} from generated scenes, which would reach the "
-            f"held-out scenes from {HELD_OUT_SCENES} on"
+            f"frames is {count!r} ({frames_of}); expected at most {most} a family from generated scenes, "
+            f"which would reach the held-out scenes from {HELD_OUT_SCENES} on"
         )
     jobs: list[_Chunk] = []
     for k, family in enumerate(sorted(FAMILIES)):
-        share = count // len(FAMILIES) + int(k < count % len(FAMILIES))
+        share = frames_of[family]
         if split == GENERATED:
             chunk = GENERATED_FRAMES_PER_SCENE * GENERATED_SCENES_PER_CHUNK
         else:

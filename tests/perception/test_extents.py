@@ -12,7 +12,7 @@ from sb3_mavsn.perception.__main__ import main
 from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE
 from sb3_mavsn.perception.learned import LearnedSegmenter
 from sb3_mavsn.perception.network import BASE_FEATURES, NUM_FEATURES, NetConfig, RegionNet, region_graph
-from sb3_mavsn.perception.training import HELD_OUT_SCENES, gather_graphs, train_regionnet
+from sb3_mavsn.perception.training import HELD_OUT_SCENES, family_frames, gather_graphs, train_regionnet
 from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 from sb3_mavsn.world.labels import NUM_LABELS
 
@@ -108,3 +108,18 @@ def test_rendering_in_worker_processes_gives_the_same_region_graphs() -> None:
     assert alone.num_frames == 6 and (alone.upright, alone.floor, alone.extents) == (True, True, True)
     with pytest.raises(ValueError, match="workers is 0; expected a positive integer"):
         gather_graphs(6, workers=0)
+
+
+def test_family_shares_split_the_frames_and_bad_shares_are_refused() -> None:
+    assert family_frames(7) == {"apartments": 4, "rooms": 3}  # the equal split of every earlier run
+    assert family_frames(160_000, {"apartments": 0.7, "rooms": 0.3}) == {"apartments": 112_000, "rooms": 48_000}
+    data = gather_graphs(5, seed=2, resolution=32, shares={"apartments": 0.2, "rooms": 0.8})
+    assert data.num_frames == 5
+    for shares, message in (
+        ({"rooms": 1.0}, "expected one share for each of"),
+        ({"apartments": 0.0, "rooms": 1.0}, "expected positive fractions"),
+        ({"apartments": 0.5, "rooms": 0.6}, "expected 1"),
+        ({"apartments": 0.1, "rooms": 0.9}, "expected at least one frame for each family"),
+    ):
+        with pytest.raises(ValueError, match=message):
+            family_frames(5, shares)
