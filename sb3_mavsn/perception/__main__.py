@@ -180,12 +180,7 @@ def main(argv: list[str] | None = None) -> int:
         help="the network also reads each region's exact lateral and forward extents and its occluded boundary share",
     )
     train.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
-    train.add_argument(
-        "--workers",
-        type=positive_int,
-        default=1,
-        help="processes that render the training frames (the frames are the same for any number)",
-    )
+    train.add_argument("--workers", type=positive_int, default=1, help="processes rendering frames (same frames)")
     train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     train.add_argument(
         "--share",
