@@ -26,11 +26,9 @@ import csv
 import io
 import json
 import math
-import multiprocessing
 import os
 import sys
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -45,7 +43,7 @@ from sb3_mavsn.controllers import CONTROLLERS, Controller, PolicyController, mak
 from sb3_mavsn.diagnosis import EpisodeDiagnosis, cause_table, diagnose, summarise_diagnoses, write_diagnosis
 from sb3_mavsn.metrics import efficiency_improvement, spl, success_rate
 from sb3_mavsn.models import PRETRAINED, env_spaces, load_model
-from sb3_mavsn.processes import one_torch_thread
+from sb3_mavsn.processes import process_pool
 from sb3_mavsn.scenes.families import load_scene
 from sb3_mavsn.sim.optimal import optimal_steps
 from sb3_mavsn.video import VideoWriter, episode_video_name
@@ -220,8 +218,7 @@ def evaluate(
     counts = sorted({1, *agents} if single else set(agents))
     pool = None
     if workers > 1:
-        context = multiprocessing.get_context("spawn")
-        pool = ProcessPoolExecutor(workers, mp_context=context, initializer=one_torch_thread)
+        pool = process_pool(workers)
     try:
         for objects_set in objects:
             for n in counts:

@@ -4,8 +4,10 @@ policy's forward pass always runs under."""
 from __future__ import annotations
 
 import contextlib
+import multiprocessing
 import os
 from collections.abc import Iterator
+from concurrent.futures import ProcessPoolExecutor
 
 
 def one_torch_thread() -> None:
@@ -15,6 +17,13 @@ def one_torch_thread() -> None:
     import torch
 
     torch.set_num_threads(1)
+
+
+def process_pool(workers: int) -> ProcessPoolExecutor:
+    """``workers`` spawned worker processes on one torch thread each (spawn: no forked torch or
+    numba state; a worker that dies raises ``BrokenProcessPool`` instead of hanging)."""
+    context = multiprocessing.get_context("spawn")
+    return ProcessPoolExecutor(workers, mp_context=context, initializer=one_torch_thread)
 
 
 @contextlib.contextmanager

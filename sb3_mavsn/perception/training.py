@@ -15,11 +15,10 @@ are not drowned out, while big regions still weigh more than specks.
 
 from __future__ import annotations
 
+import contextlib
 import math
-import multiprocessing
 import time
 from collections.abc import Callable, Mapping
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,10 +26,11 @@ import torch
 from torch.nn import functional as F  # noqa: N812 - the universal torch spelling
 from tqdm import tqdm
 
+from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE, sample_frames
 from sb3_mavsn.perception.network import NetConfig, RegionNet, region_graph
 from sb3_mavsn.perception.scores import confusion
-from sb3_mavsn.processes import one_torch_thread
+from sb3_mavsn.processes import process_pool
 from sb3_mavsn.scenes.families import FAMILIES, GENERATED, family_spec
 from sb3_mavsn.world.labels import NUM_LABELS
 
@@ -144,7 +144,7 @@ def family_frames(count: int, shares: Mapping[str, float] | None = None) -> dict
     else:
         if sorted(shares) != families:
             raise ValueError(f"shares name {sorted(shares)!r}; expected one share for each of {families!r}")
-        bad = {f: v for f, v in shares.items() if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0}
+        bad = {f: v for f, v in shares.items() if not is_number(v) or not v > 0}
         if bad:
             raise ValueError(f"shares {bad!r}; expected positive fractions")
         if not math.isclose(sum(shares.values()), 1.0, abs_tol=1e-9):
@@ -181,7 +181,7 @@ def gather_graphs(
     :raises ValueError: if a family gets no frame or reaches the held-out generated scenes
         (:data:`HELD_OUT_SCENES`), for bad shares, a bad split or ``workers`` below 1.
     """
-    if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
+    if not is_int(workers) or workers < 1:
         raise ValueError(f"workers is {workers!r}; expected a positive integer")
     frames_of = family_frames(count, shares)
     most = GENERATED_FRAMES_PER_SCENE * HELD_OUT_SCENES
@@ -191,6 +191,7 @@ def gather_graphs(
             f"which would reach the held-out scenes from {HELD_OUT_SCENES} on"
         )
     jobs: list[_Chunk] = []
+    settings = (resolution, agents_in_view, upright, floor, extents)
     for k, family in enumerate(sorted(FAMILIES)):
         share = frames_of[family]
         if split == GENERATED:
@@ -198,20 +199,15 @@ def gather_graphs(
         else:
             chunk = FRAMES_PER_SCENE_CHUNK * len(family_spec(family).split(split))
         for c, start in enumerate(range(0, share, chunk)):
-            settings = (resolution, agents_in_view, upright, floor, extents)
             jobs.append((family, split, min(chunk, share - start), seed * 1_000_003 + k * 10_007 + c, start, settings))
     parts: list[tuple[np.ndarray, ...]] = []
-    with tqdm(total=count, desc="render frames", unit="frame", disable=not progress) as bar:
-        if workers == 1:
-            for job in jobs:
-                parts.append(_chunk_graphs(job))
-                bar.update(job[2])
-        else:
-            context = multiprocessing.get_context("spawn")
-            with ProcessPoolExecutor(workers, mp_context=context, initializer=one_torch_thread) as pool:
-                for job, part in zip(jobs, pool.map(_chunk_graphs, jobs), strict=True):  # in chunk order
-                    parts.append(part)
-                    bar.update(job[2])
+    with (
+        tqdm(total=count, desc="render frames", unit="frame", disable=not progress) as bar,
+        process_pool(workers) if workers > 1 else contextlib.nullcontext() as pool,
+    ):
+        for job, part in zip(jobs, (pool.map if pool else map)(_chunk_graphs, jobs), strict=True):  # in chunk order
+            parts.append(part)
+            bar.update(job[2])
     region_counts = np.concatenate([p[5] for p in parts])
     edge_counts = np.concatenate([p[6] for p in parts])
     offsets = np.repeat(np.cumsum([0] + [len(p[0]) for p in parts[:-1]]), [len(p[3]) for p in parts])
