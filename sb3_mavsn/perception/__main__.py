@@ -142,7 +142,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.perception", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
     train = sub.add_parser("train", help="train the learned segmenter from scratch")
-    train.add_argument("--frames", type=positive_int, default=40_000, help="training frames, half per family")
+    train.add_argument("--frames", type=positive_int, default=40_000, help="training frames (see --share)")
     train.add_argument("--epochs", type=positive_int, default=20)
     train.add_argument("--batch-frames", type=positive_int, default=64, help="frames per optimisation step")
     train.add_argument("--lr", type=float, default=2e-3, help="peak learning rate (one-cycle schedule)")
