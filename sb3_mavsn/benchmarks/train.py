@@ -18,12 +18,12 @@ def ppo_decisions_per_second(
     seed: int = 0,
     workers: int = 2,
 ) -> float:
-    """Decisions/s of ``PPO(policy)`` on ``MAVSN-v0`` with the zoo config's rollout shape, the env
-    copies in ``workers`` processes (as ``python -m sb3_mavsn.train`` runs them; 0: in this process)."""
-    from stable_baselines3 import PPO
+    """Decisions/s of ``MAVSNPPO(policy)`` on ``MAVSN-v0`` with the zoo config's rollout shape, the env
+    copies in ``workers`` processes (as ``python -m sb3_mavsn.train`` runs both; 0: in this process)."""
+    from sb3_mavsn.training.algorithms import MAVSNPPO
 
     vec = sb3_mavsn.make_vec_env("MAVSN-v0", num_agents=num_agents, n_envs=n_envs, seed=seed, workers=workers)
-    model = PPO(policy, vec, n_steps=64, batch_size=128, n_epochs=4, learning_rate=1e-4, seed=seed)
+    model = MAVSNPPO(policy, vec, n_steps=64, batch_size=128, n_epochs=4, learning_rate=1e-4, seed=seed)
     per_rollout = 64 * vec.num_envs
     model.learn(per_rollout)  # warm-up: JIT compilation and scene generation
     start = time.perf_counter()

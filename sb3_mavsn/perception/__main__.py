@@ -17,6 +17,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import os
 import shlex
 import sys
@@ -33,9 +34,11 @@ from sb3_mavsn.perception.scores import iou_per_class, mean_iou
 from sb3_mavsn.perception.training import (
     AGENTS_IN_VIEW,
     HELD_OUT_SCENES,
+    SOFT_WEIGHT,
     TEST_FRAMES,
     family_frames,
     gather_graphs,
+    teacher_probabilities,
     test_confusion,
     train_regionnet,
 )
@@ -63,6 +66,12 @@ def _probability(text: str) -> float:
     return value
 
 
+def _file_record(path: str) -> dict[str, str]:
+    """A teacher's file name and SHA-256, so that distilled weights name the weights they learnt from."""
+    with open(path, "rb") as handle:
+        return {"file": os.path.basename(path), "sha256": hashlib.sha256(handle.read()).hexdigest()}
+
+
 def _train(args: argparse.Namespace) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
@@ -84,6 +93,10 @@ def _train(args: argparse.Namespace) -> int:
         shares=shares,
     )
     render_s = time.perf_counter() - start
+    soft_targets = None
+    if args.teachers:
+        teachers = [LearnedSegmenter.from_file(path).net for path in args.teachers]
+        soft_targets = teacher_probabilities(data, teachers)
     config = NetConfig(
         NUM_LABELS,
         args.hidden,
@@ -93,7 +106,17 @@ def _train(args: argparse.Namespace) -> int:
         extents=args.extents,
         message=args.message,
     )
-    net, summary = train_regionnet(data, config, args.epochs, args.batch_frames, args.lr, args.seed, progress=True)
+    net, summary = train_regionnet(
+        data,
+        config,
+        args.epochs,
+        args.batch_frames,
+        args.lr,
+        args.seed,
+        progress=True,
+        soft_targets=soft_targets,
+        soft_weight=args.soft_weight,
+    )
     meta: dict[str, object] = {
         **summary,
         "num_labels": NUM_LABELS,
@@ -106,6 +129,7 @@ def _train(args: argparse.Namespace) -> int:
         "render_workers": args.workers,
         "family_frames": family_frames(args.frames, shares),
         "render_seconds": round(render_s, 1),
+        **({"teachers": [_file_record(path) for path in args.teachers]} if args.teachers else {}),
         "wall_seconds": round(time.perf_counter() - start, 1),
         "command": "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv),
     }
@@ -187,6 +211,18 @@ def main(argv: list[str] | None = None) -> int:
         nargs="+",
         metavar="FAMILY=FRACTION",
         help="each family's share of the training frames, e.g. apartments=0.7 rooms=0.3 (default: half each)",
+    )
+    train.add_argument(
+        "--teachers",
+        nargs="+",
+        metavar="WEIGHTS",
+        help="distil: also learn the mean probabilities of these segmenters (their descriptors must match)",
+    )
+    train.add_argument(
+        "--soft-weight",
+        type=_probability,
+        default=SOFT_WEIGHT,
+        help=f"with --teachers, the share of the loss against their probabilities (default {SOFT_WEIGHT})",
     )
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")

@@ -18,7 +18,7 @@ from __future__ import annotations
 import contextlib
 import math
 import time
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -45,6 +45,10 @@ HELD_OUT_SCENES = 100_000
 scenes from 0 on, :data:`~sb3_mavsn.perception.frames.GENERATED_FRAMES_PER_SCENE` frames
 each): frames of scenes from here on choose between candidate weights, so that the test
 scenes are not used to choose."""
+SOFT_WEIGHT = 0.75
+"""Share of a region's training loss that is the cross-entropy against its teachers'
+probabilities when a segmenter is distilled (:func:`train_regionnet`); the rest is the one
+against its label."""
 TEST_FRAMES = 3000
 """Test frames per family of the scoring protocol. Small classes cover only a few pixels of a
 frame, so fewer frames give a noisy mIoU: at 150 frames its spread over frame seeds was 0.02
@@ -84,11 +88,16 @@ class GraphSet:
         """Frames in the set."""
         return len(self.region_start) - 1
 
+    def regions_of(self, frames: np.ndarray) -> np.ndarray:
+        """Global ids of the regions of ``frames``, frame by frame (the rows of :meth:`batch`)."""
+        r0, r1 = self.region_start[frames], self.region_start[frames + 1]
+        return np.concatenate([np.arange(a, b) for a, b in zip(r0, r1, strict=True)])
+
     def batch(self, frames: np.ndarray) -> tuple[torch.Tensor, ...]:
         """``features, edges, weights, labels, areas`` of ``frames`` with batch-local region ids."""
         r0, r1 = self.region_start[frames], self.region_start[frames + 1]
         e0, e1 = self.edge_start[frames], self.edge_start[frames + 1]
-        regions = np.concatenate([np.arange(a, b) for a, b in zip(r0, r1, strict=True)])
+        regions = self.regions_of(frames)
         edge_ids = np.concatenate([np.arange(a, b) for a, b in zip(e0, e1, strict=True)])
         local_start = np.concatenate([[0], np.cumsum(r1 - r0)[:-1]])
         shift = np.repeat(local_start - r0, e1 - e0)
@@ -244,6 +253,41 @@ def label_scales(labels: np.ndarray, areas: np.ndarray, fraction: float = 0.25) 
     return scales
 
 
+def _check_descriptors(config: NetConfig, data: GraphSet, who: str = "config") -> None:
+    """Raise unless ``config`` reads the descriptors ``data`` was gathered with."""
+    for name in ("upright", "floor", "extents"):
+        if getattr(config, name) != getattr(data, name):
+            raise ValueError(
+                f"{who}.{name} is {getattr(config, name)} but the graphs were gathered with "
+                f"{name}={getattr(data, name)}; expected the same"
+            )
+
+
+@torch.inference_mode()
+def teacher_probabilities(data: GraphSet, teachers: Sequence[RegionNet], batch_frames: int = 256) -> np.ndarray:
+    """``(R, num_labels)`` float32: the mean of the ``teachers``' softmax over every region of ``data``.
+
+    Each frame's probabilities are those of its own graph (a region's messages come from its own
+    frame only), so batching frames does not change them beyond rounding.
+
+    :raises ValueError: for no teachers, or a teacher that reads other descriptors or labels.
+    """
+    if not teachers:
+        raise ValueError("teachers is empty; expected at least one RegionNet")
+    for k, teacher in enumerate(teachers):
+        _check_descriptors(teacher.config, data, f"teacher {k}")
+        if teacher.config.num_labels != NUM_LABELS:
+            raise ValueError(f"teacher {k} has {teacher.config.num_labels} labels; expected {NUM_LABELS}")
+        teacher.eval()
+    out = np.empty((len(data.labels), NUM_LABELS), dtype=np.float32)
+    for first in range(0, data.num_frames, batch_frames):
+        frames = np.arange(first, min(first + batch_frames, data.num_frames))
+        features, edges, weights, _, _ = data.batch(frames)
+        mean = sum(torch.softmax(t(features, edges, weights), dim=1) for t in teachers) / len(teachers)
+        out[data.regions_of(frames)] = mean.numpy()
+    return out
+
+
 def train_regionnet(
     data: GraphSet,
     config: NetConfig,
@@ -252,25 +296,30 @@ def train_regionnet(
     lr: float = 2e-3,
     seed: int = 0,
     progress: bool = True,
+    soft_targets: np.ndarray | None = None,
+    soft_weight: float = SOFT_WEIGHT,
 ) -> tuple[RegionNet, dict[str, object]]:
     """Train a :class:`RegionNet` from scratch on ``data``; returns it (eval mode) and a summary.
 
     AdamW with a one-cycle learning-rate schedule over batches of ``batch_frames`` whole
-    frames (message passing needs a frame's regions together).
+    frames (message passing needs a frame's regions together). With ``soft_targets`` (teachers'
+    probabilities per region, :func:`teacher_probabilities`) each region's loss is
+    ``soft_weight`` times the cross-entropy against them plus ``1 - soft_weight`` times the one
+    against its label (distillation), under the same ``area * s_c`` weights.
 
-    :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, or when ``config`` and
-        ``data`` disagree on ``upright``, ``floor`` or ``extents`` (the network would predict
-        from other features than it was trained on).
+    :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, a ``soft_weight``
+        outside 0..1, soft targets of another shape, or when ``config`` and ``data`` disagree on
+        ``upright``, ``floor`` or ``extents`` (the network would predict from other features
+        than it was trained on).
     """
-    for name in ("upright", "floor", "extents"):
-        if getattr(config, name) != getattr(data, name):
-            raise ValueError(
-                f"config.{name} is {getattr(config, name)} but the graphs were gathered with "
-                f"{name}={getattr(data, name)}; expected the same"
-            )
+    _check_descriptors(config, data)
     for name, value in (("epochs", epochs), ("batch_frames", batch_frames)):
         if value <= 0:
             raise ValueError(f"{name} is {value!r}; expected a positive integer")
+    if not is_number(soft_weight) or not 0.0 <= soft_weight <= 1.0:
+        raise ValueError(f"soft_weight is {soft_weight!r}; expected a number in 0..1")
+    if soft_targets is not None and soft_targets.shape != (len(data.labels), NUM_LABELS):
+        raise ValueError(f"soft_targets have shape {soft_targets.shape}; expected {(len(data.labels), NUM_LABELS)}")
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
     net = RegionNet(config)
@@ -287,9 +336,16 @@ def train_regionnet(
     for _ in range(epochs):
         order = rng.permutation(data.num_frames)
         for b in range(steps_per_epoch):
-            features, edges, weights, labels, areas = data.batch(order[b * batch_frames : (b + 1) * batch_frames])
+            frames = order[b * batch_frames : (b + 1) * batch_frames]
+            features, edges, weights, labels, areas = data.batch(frames)
             w = areas * scales[labels]
-            loss = (F.cross_entropy(net(features, edges, weights), labels, reduction="none") * w).sum() / w.sum()
+            logits = net(features, edges, weights)
+            per_region = F.cross_entropy(logits, labels, reduction="none")
+            if soft_targets is not None:
+                soft = torch.from_numpy(soft_targets[data.regions_of(frames)])
+                soft_loss = -(soft * F.log_softmax(logits, dim=1)).sum(dim=1)
+                per_region = soft_weight * soft_loss + (1.0 - soft_weight) * per_region
+            loss = (per_region * w).sum() / w.sum()
             opt.zero_grad(set_to_none=True)
             loss.backward()
             opt.step()
@@ -308,6 +364,7 @@ def train_regionnet(
         "lr": lr,
         "seed": seed,
         "final_loss": round(running, 4),
+        **({"soft_weight": soft_weight} if soft_targets is not None else {}),
         "train_seconds": round(time.perf_counter() - start, 1),
     }
     return net, summary

@@ -27,11 +27,11 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import torch
-from stable_baselines3 import PPO
 from stable_baselines3.common.policies import ActorCriticPolicy
 
 from sb3_mavsn.checks import is_int, is_number
 from sb3_mavsn.safe_load import load_policy_file
+from sb3_mavsn.training.algorithms import MAVSNPPO
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -101,7 +101,7 @@ def critic_only_parameters(policy: ActorCriticPolicy, observation: dict[str, tor
     return [p for p, gv, gp in zip(parameters, to_value, to_logits, strict=True) if gv is not None and gp is None]
 
 
-class FinetunePPO(PPO):
+class FinetunePPO(MAVSNPPO):
     """PPO started from the weights of ``finetune.start`` (kept frozen as the KL anchor) with the
     remedies of :class:`FinetuneConfig` (see the module's docstring)."""
 

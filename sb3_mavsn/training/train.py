@@ -47,7 +47,6 @@ from typing import Any
 
 import numpy as np
 import yaml
-from stable_baselines3 import A2C, PPO
 from stable_baselines3.common.base_class import BaseAlgorithm
 from stable_baselines3.common.callbacks import BaseCallback, CallbackList
 from stable_baselines3.common.policies import ActorCriticPolicy
@@ -57,11 +56,12 @@ from sb3_mavsn.atomic import atomic_write_bytes
 from sb3_mavsn.cli import parse_options, run_cli
 from sb3_mavsn.envs.registration import spec_options
 from sb3_mavsn.policies import MAVSNPolicy
+from sb3_mavsn.training.algorithms import MAVSNA2C, MAVSNPPO
 from sb3_mavsn.training.checkpoints import MANIFEST, latest_good, model_bytes, restore, save_checkpoint
 from sb3_mavsn.training.config import TrainConfig
 from sb3_mavsn.training.finetune import FinetuneConfig, FinetunePPO
 
-ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": PPO, "a2c": A2C}
+ALGOS: dict[str, type[BaseAlgorithm]] = {"ppo": MAVSNPPO, "a2c": MAVSNA2C}
 HELD_OUT = 100
 """Training tasks kept out of training for the periodic evaluation."""
 DEFAULT_OUT = os.path.join("runs", "train")
