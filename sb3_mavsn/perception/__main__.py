@@ -29,13 +29,14 @@ import torch
 from sb3_mavsn.cli import integer, parse_options, positive_int, run_cli
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
-from sb3_mavsn.perception.network import NetConfig, save_weights
+from sb3_mavsn.perception.network import NetConfig, RegionNet, save_weights
 from sb3_mavsn.perception.scores import iou_per_class, mean_iou
 from sb3_mavsn.perception.training import (
     AGENTS_IN_VIEW,
     HELD_OUT_SCENES,
     SOFT_WEIGHT,
     TEST_FRAMES,
+    check_descriptors,
     family_frames,
     gather_graphs,
     teacher_probabilities,
@@ -72,11 +73,28 @@ def _file_record(path: str) -> dict[str, str]:
         return {"file": os.path.basename(path), "sha256": hashlib.sha256(handle.read()).hexdigest()}
 
 
+def _load_teachers(args: argparse.Namespace) -> list[RegionNet]:
+    """The ``--teachers`` networks, checked against the descriptors this run gathers before its
+    frames are rendered (which takes minutes), so that a mismatch fails at once.
+
+    :raises ValueError: for a teacher that reads other descriptors, or ``--soft-weight`` without teachers.
+    """
+    if not args.teachers:
+        if args.soft_weight is not None:
+            raise ValueError(f"--soft-weight {args.soft_weight} needs --teachers; expected both or neither")
+        return []
+    teachers = [LearnedSegmenter.from_file(path).net for path in args.teachers]
+    for path, teacher in zip(args.teachers, teachers, strict=True):
+        check_descriptors(teacher.config, args, f"teacher {path!r}")
+    return teachers
+
+
 def _train(args: argparse.Namespace) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
     shares = parse_options(args.share) if args.share else None
+    teachers = _load_teachers(args)
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     data = gather_graphs(
@@ -93,10 +111,7 @@ def _train(args: argparse.Namespace) -> int:
         shares=shares,
     )
     render_s = time.perf_counter() - start
-    soft_targets = None
-    if args.teachers:
-        teachers = [LearnedSegmenter.from_file(path).net for path in args.teachers]
-        soft_targets = teacher_probabilities(data, teachers)
+    soft_targets = teacher_probabilities(data, teachers) if teachers else None
     config = NetConfig(
         NUM_LABELS,
         args.hidden,
@@ -115,7 +130,7 @@ def _train(args: argparse.Namespace) -> int:
         args.seed,
         progress=True,
         soft_targets=soft_targets,
-        soft_weight=args.soft_weight,
+        soft_weight=SOFT_WEIGHT if args.soft_weight is None else args.soft_weight,
     )
     meta: dict[str, object] = {
         **summary,
@@ -221,7 +236,6 @@ def main(argv: list[str] | None = None) -> int:
     train.add_argument(
         "--soft-weight",
         type=_probability,
-        default=SOFT_WEIGHT,
         help=f"with --teachers, the share of the loss against their probabilities (default {SOFT_WEIGHT})",
     )
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")

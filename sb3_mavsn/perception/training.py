@@ -20,6 +20,7 @@ import math
 import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 import torch
@@ -253,13 +254,22 @@ def label_scales(labels: np.ndarray, areas: np.ndarray, fraction: float = 0.25) 
     return scales
 
 
-def _check_descriptors(config: NetConfig, data: GraphSet, who: str = "config") -> None:
-    """Raise unless ``config`` reads the descriptors ``data`` was gathered with."""
+class Descriptors(Protocol):
+    """Which descriptors a region graph carries: a :class:`GraphSet`'s or a training run's settings."""
+
+    upright: bool
+    floor: bool
+    extents: bool
+
+
+def check_descriptors(config: NetConfig, gathered: Descriptors, who: str = "config") -> None:
+    """Raise unless ``config`` reads the descriptors ``gathered`` carries (a network would
+    otherwise predict from other features than it was trained on)."""
     for name in ("upright", "floor", "extents"):
-        if getattr(config, name) != getattr(data, name):
+        if getattr(config, name) != getattr(gathered, name):
             raise ValueError(
-                f"{who}.{name} is {getattr(config, name)} but the graphs were gathered with "
-                f"{name}={getattr(data, name)}; expected the same"
+                f"{who}.{name} is {getattr(config, name)} but the graphs are gathered with "
+                f"{name}={getattr(gathered, name)}; expected the same"
             )
 
 
@@ -275,7 +285,7 @@ def teacher_probabilities(data: GraphSet, teachers: Sequence[RegionNet], batch_f
     if not teachers:
         raise ValueError("teachers is empty; expected at least one RegionNet")
     for k, teacher in enumerate(teachers):
-        _check_descriptors(teacher.config, data, f"teacher {k}")
+        check_descriptors(teacher.config, data, f"teacher {k}")
         if teacher.config.num_labels != NUM_LABELS:
             raise ValueError(f"teacher {k} has {teacher.config.num_labels} labels; expected {NUM_LABELS}")
         teacher.eval()
@@ -312,7 +322,7 @@ def train_regionnet(
         ``upright``, ``floor`` or ``extents`` (the network would predict from other features
         than it was trained on).
     """
-    _check_descriptors(config, data)
+    check_descriptors(config, data)
     for name, value in (("epochs", epochs), ("batch_frames", batch_frames)):
         if value <= 0:
             raise ValueError(f"{name} is {value!r}; expected a positive integer")

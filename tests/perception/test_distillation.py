@@ -78,7 +78,7 @@ def test_bad_soft_targets_and_teachers_are_refused_naming_them(data: GraphSet) -
     with pytest.raises(ValueError, match="teachers is empty"):
         teacher_probabilities(data, [])
     flat = RegionNet(NetConfig(NUM_LABELS, hidden=8, upright=False))
-    with pytest.raises(ValueError, match=r"teacher 1\.upright is False"):
+    with pytest.raises(ValueError, match=r"teacher 1\.upright is False but the graphs are gathered with upright=True"):
         teacher_probabilities(data, [_net(data, 1), flat])
 
 
@@ -94,3 +94,17 @@ def test_train_cli_distils_and_names_its_teachers_by_digest(tmp_path) -> None:
     assert "--teachers" in str(meta["command"])
     with pytest.raises(SystemExit):
         main(["train", *tiny, "--teachers", str(teacher), "--soft-weight", "2", "--out", str(student)])
+    with pytest.raises(ValueError, match=r"--soft-weight 0\.5 needs --teachers"):
+        main(["train", *tiny, "--soft-weight", "0.5", "--out", str(student)])
+
+
+def test_train_cli_refuses_a_teacher_of_other_descriptors_before_rendering(tmp_path, monkeypatch) -> None:
+    teacher = tmp_path / "teacher.pt"
+    assert main(["train", "--frames", "8", "--epochs", "1", "--hidden", "16", "--out", str(teacher)]) == 0
+
+    def no_rendering(*args: object, **kwargs: object) -> None:
+        raise AssertionError("frames were rendered before the teachers were checked")
+
+    monkeypatch.setattr("sb3_mavsn.perception.__main__.gather_graphs", no_rendering)
+    with pytest.raises(ValueError, match=r"teacher '.*teacher\.pt'\.extents is False .* extents=True"):
+        main(["train", "--frames", "8", "--extents", "--teachers", str(teacher), "--out", str(tmp_path / "s.pt")])
