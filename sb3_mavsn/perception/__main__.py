@@ -3,7 +3,8 @@
 - ``train [--frames N --epochs E --out PATH --seed S --scenes train|generated --extents]`` renders N
   frames in the TRAINING scenes of both families, or in generated scenes outside every train
   and test scene (a quarter of them with other agents in view), reduces them to region
-  graphs, trains the network from scratch with a progress bar, and writes the weights
+  graphs, trains the network (from scratch, or further from ``--start`` weights, with ``--average``
+  their mean over the epochs) with a progress bar, and writes the weights
   atomically (a plain dict of tensors and metadata that loads with
   ``torch.load(weights_only=True)``).
 - ``eval [--weights PATH --frames N --seed S --held-out]`` prints per-class IoU and mIoU on N
@@ -89,12 +90,43 @@ def _load_teachers(args: argparse.Namespace) -> list[RegionNet]:
     return teachers
 
 
+def _load_start(args: argparse.Namespace, config: NetConfig) -> RegionNet | None:
+    """The ``--start`` network, checked against the architecture the run's options name before
+    its frames are rendered.
+
+    :raises ValueError: for a start of another architecture, naming each option that differs.
+    """
+    if args.start is None:
+        return None
+    net = LearnedSegmenter.from_file(args.start).net
+    differ = [
+        f"{name}={getattr(net.config, name)} (this run: {getattr(config, name)})"
+        for name in config.to_dict()
+        if getattr(net.config, name) != getattr(config, name)
+    ]
+    if differ:
+        raise ValueError(
+            f"--start {args.start!r} has {', '.join(differ)}; expected the architecture of the run's options"
+        )
+    return net
+
+
 def _train(args: argparse.Namespace) -> int:
     out_dir = os.path.dirname(os.path.abspath(args.out))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
     shares = parse_options(args.share) if args.share else None
     teachers = _load_teachers(args)
+    config = NetConfig(
+        NUM_LABELS,
+        args.hidden,
+        args.rounds,
+        upright=args.upright,
+        floor=args.floor,
+        extents=args.extents,
+        message=args.message,
+    )
+    start_net = _load_start(args, config)
     torch.set_num_threads(args.threads)
     start = time.perf_counter()
     data = gather_graphs(
@@ -112,15 +144,6 @@ def _train(args: argparse.Namespace) -> int:
     )
     render_s = time.perf_counter() - start
     soft_targets = teacher_probabilities(data, teachers) if teachers else None
-    config = NetConfig(
-        NUM_LABELS,
-        args.hidden,
-        args.rounds,
-        upright=args.upright,
-        floor=args.floor,
-        extents=args.extents,
-        message=args.message,
-    )
     net, summary = train_regionnet(
         data,
         config,
@@ -131,6 +154,8 @@ def _train(args: argparse.Namespace) -> int:
         progress=True,
         soft_targets=soft_targets,
         soft_weight=SOFT_WEIGHT if args.soft_weight is None else args.soft_weight,
+        start=start_net,
+        average=args.average,
     )
     meta: dict[str, object] = {
         **summary,
@@ -145,6 +170,7 @@ def _train(args: argparse.Namespace) -> int:
         "family_frames": family_frames(args.frames, shares),
         "render_seconds": round(render_s, 1),
         **({"teachers": [_file_record(path) for path in args.teachers]} if args.teachers else {}),
+        **({"start": _file_record(args.start)} if args.start else {}),
         "wall_seconds": round(time.perf_counter() - start, 1),
         "command": "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv),
     }
@@ -180,7 +206,7 @@ def _eval(args: argparse.Namespace) -> int:
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(prog="python -m sb3_mavsn.perception", description=__doc__.splitlines()[0])
     sub = parser.add_subparsers(dest="command", required=True)
-    train = sub.add_parser("train", help="train the learned segmenter from scratch")
+    train = sub.add_parser("train", help="train the learned segmenter (from scratch, or further from --start)")
     train.add_argument("--frames", type=positive_int, default=40_000, help="training frames (see --share)")
     train.add_argument("--epochs", type=positive_int, default=20)
     train.add_argument("--batch-frames", type=positive_int, default=64, help="frames per optimisation step")
@@ -237,6 +263,16 @@ def main(argv: list[str] | None = None) -> int:
         "--soft-weight",
         type=_probability,
         help=f"with --teachers, the share of the loss against their probabilities (default {SOFT_WEIGHT})",
+    )
+    train.add_argument(
+        "--start",
+        metavar="WEIGHTS",
+        help="train these weights further instead of a new network (same architecture options)",
+    )
+    train.add_argument(
+        "--average",
+        action="store_true",
+        help="constant learning rate --lr; write the mean of the weights at the epochs' ends (SWA)",
     )
     train.add_argument("--out", default="segmenter.pt", help="weights file to write")
     ev = sub.add_parser("eval", help="per-class IoU and mIoU on the test scenes of both families")

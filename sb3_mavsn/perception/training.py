@@ -16,6 +16,7 @@ are not drowned out, while big regions still weigh more than specks.
 from __future__ import annotations
 
 import contextlib
+import copy
 import math
 import time
 from collections.abc import Callable, Mapping, Sequence
@@ -308,21 +309,30 @@ def train_regionnet(
     progress: bool = True,
     soft_targets: np.ndarray | None = None,
     soft_weight: float = SOFT_WEIGHT,
+    start: RegionNet | None = None,
+    average: bool = False,
 ) -> tuple[RegionNet, dict[str, object]]:
-    """Train a :class:`RegionNet` from scratch on ``data``; returns it (eval mode) and a summary.
+    """Train a :class:`RegionNet` on ``data``, from scratch or from ``start``; returns it (eval
+    mode) and a summary.
 
     AdamW with a one-cycle learning-rate schedule over batches of ``batch_frames`` whole
     frames (message passing needs a frame's regions together). With ``soft_targets`` (teachers'
     probabilities per region, :func:`teacher_probabilities`) each region's loss is
     ``soft_weight`` times the cross-entropy against them plus ``1 - soft_weight`` times the one
-    against its label (distillation), under the same ``area * s_c`` weights.
+    against its label (distillation), under the same ``area * s_c`` weights. ``start`` (a
+    network of ``config``) is copied and trained further, its input normalisation kept. With
+    ``average`` the learning rate stays ``lr`` and the network returned is the mean of the
+    weights at the end of every epoch (stochastic weight averaging, for a ``start`` that was
+    trained to convergence).
 
     :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, a ``soft_weight``
-        outside 0..1, soft targets of another shape, or when ``config`` and ``data`` disagree on
-        ``upright``, ``floor`` or ``extents`` (the network would predict from other features
-        than it was trained on).
+        outside 0..1, soft targets of another shape, a ``start`` of another config, or when
+        ``config`` and ``data`` disagree on ``upright``, ``floor`` or ``extents`` (the network
+        would predict from other features than it was trained on).
     """
     check_descriptors(config, data)
+    if start is not None and start.config != config:
+        raise ValueError(f"start network has {start.config}; expected {config}")
     for name, value in (("epochs", epochs), ("batch_frames", batch_frames)):
         if value <= 0:
             raise ValueError(f"{name} is {value!r}; expected a positive integer")
@@ -332,13 +342,20 @@ def train_regionnet(
         raise ValueError(f"soft_targets have shape {soft_targets.shape}; expected {(len(data.labels), NUM_LABELS)}")
     torch.manual_seed(seed)
     rng = np.random.default_rng(seed)
-    net = RegionNet(config)
-    net.set_normalisation(data.features)
+    if start is None:
+        net = RegionNet(config)
+        net.set_normalisation(data.features)
+    else:
+        net = copy.deepcopy(start)
     scales = torch.as_tensor(label_scales(data.labels, data.areas), dtype=torch.float32)
     steps_per_epoch = -(-data.num_frames // batch_frames)
     steps = epochs * steps_per_epoch
     opt = torch.optim.AdamW(net.parameters(), lr=lr, weight_decay=1e-4)
-    schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    if average:
+        schedule: torch.optim.lr_scheduler.LRScheduler = torch.optim.lr_scheduler.ConstantLR(opt, factor=1.0)
+    else:
+        schedule = torch.optim.lr_scheduler.OneCycleLR(opt, max_lr=lr, total_steps=steps, pct_start=0.1)
+    mean = {name: torch.zeros_like(p) for name, p in net.named_parameters()} if average else {}
     net.train()
     start = time.perf_counter()
     bar = tqdm(total=steps, desc="train segmenter", unit="step", disable=not progress)
@@ -363,7 +380,14 @@ def train_regionnet(
             running = loss.item() if math.isnan(running) else 0.98 * running + 0.02 * loss.item()
             bar.set_postfix(loss=f"{running:.3f}", refresh=False)
             bar.update()
+        with torch.no_grad():
+            for name, p in net.named_parameters() if average else ():
+                mean[name] += p / epochs
     bar.close()
+    if average:
+        with torch.no_grad():
+            for name, p in net.named_parameters():
+                p.copy_(mean[name])
     net.eval()
     summary: dict[str, object] = {
         "frames": data.num_frames,
@@ -375,6 +399,7 @@ def train_regionnet(
         "seed": seed,
         "final_loss": round(running, 4),
         **({"soft_weight": soft_weight} if soft_targets is not None else {}),
+        **({"schedule": "constant, weights averaged over the epochs"} if average else {}),
         "train_seconds": round(time.perf_counter() - start, 1),
     }
     return net, summary
