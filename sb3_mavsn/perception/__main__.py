@@ -13,6 +13,10 @@
   other agents: it labels pixel by pixel, too slow for more);
   with ``--held-out``, on frames of generated scenes that no training reaches instead (the
   set to choose between candidate weights on).
+- ``calibrate [--weights PATH --frames N --seed S --sweeps K --out PATH]`` fits one offset per
+  label to the logits of the weights on N new views of the generated training scenes, so that
+  their region-level mIoU (the mean of both families') is highest, and writes the weights with
+  the offsets in the classifier's bias (:mod:`sb3_mavsn.perception.calibration`).
 """
 
 from __future__ import annotations
@@ -28,6 +32,7 @@ import numpy as np
 import torch
 
 from sb3_mavsn.cli import integer, parse_options, positive_int, run_cli
+from sb3_mavsn.perception.calibration import family_scores, fit_offsets, offset_miou, with_offsets
 from sb3_mavsn.perception.learned import DEFAULT_WEIGHTS, LearnedSegmenter
 from sb3_mavsn.perception.nearest_colour import nearest_colour_miou
 from sb3_mavsn.perception.network import NetConfig, RegionNet, save_weights
@@ -111,10 +116,19 @@ def _load_start(args: argparse.Namespace, config: NetConfig) -> RegionNet | None
     return net
 
 
-def _train(args: argparse.Namespace) -> int:
-    out_dir = os.path.dirname(os.path.abspath(args.out))
+def _check_out_dir(path: str) -> None:
+    out_dir = os.path.dirname(os.path.abspath(path))
     if not os.path.isdir(out_dir):
         raise ValueError(f"output folder {out_dir!r} does not exist")
+
+
+def _command(args: argparse.Namespace) -> str:
+    """The command line that ran, for the weights' metadata."""
+    return "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv)
+
+
+def _train(args: argparse.Namespace) -> int:
+    _check_out_dir(args.out)
     shares = parse_options(args.share) if args.share else None
     teachers = _load_teachers(args)
     config = NetConfig(
@@ -172,10 +186,58 @@ def _train(args: argparse.Namespace) -> int:
         **({"teachers": [_file_record(path) for path in args.teachers]} if args.teachers else {}),
         **({"start": _file_record(args.start)} if args.start else {}),
         "wall_seconds": round(time.perf_counter() - start, 1),
-        "command": "python -m sb3_mavsn.perception " + shlex.join(sys.argv[1:] if args.argv is None else args.argv),
+        "command": _command(args),
     }
     save_weights(args.out, net, meta)
     print(f"wrote {args.out} ({os.path.getsize(args.out) / 1e6:.2f} MB) after {meta['wall_seconds']} s")
+    return 0
+
+
+def _calibrate(args: argparse.Namespace) -> int:
+    _check_out_dir(args.out)
+    segmenter = LearnedSegmenter.from_file(args.weights)
+    net, meta = segmenter.net, segmenter.meta
+    if "calibration" in meta:
+        raise ValueError(f"--weights {args.weights!r} are calibrated already; expected the weights they came from")
+    resolution = meta.get("resolution", 128)
+    if not isinstance(resolution, int) or resolution < 1:
+        raise ValueError(f"--weights {args.weights!r} record resolution {resolution!r}; expected a positive integer")
+    torch.set_num_threads(args.threads)
+    start = time.perf_counter()
+    data = gather_graphs(
+        args.frames,
+        GENERATED,
+        args.seed,
+        resolution,
+        True,
+        agents_in_view=args.agents_in_view,
+        upright=net.config.upright,
+        floor=net.config.floor,
+        extents=net.config.extents,
+        workers=args.workers,
+    )
+    scores = family_scores(data, net, family_frames(args.frames))
+    offsets, history = fit_offsets(list(scores.values()), args.sweeps)
+    region_miou = {
+        family: [round(offset_miou([s], np.zeros_like(offsets)), 4), round(offset_miou([s], offsets), 4)]
+        for family, s in scores.items()
+    }
+    calibration = {
+        "source": _file_record(args.weights),
+        "frames": args.frames,
+        "seed": args.seed,
+        "scenes": "new views of the generated training scenes",
+        "agents_in_view": args.agents_in_view,
+        "objective": [round(v, 4) for v in history],
+        "region_miou_before_after": region_miou,
+        "offsets": [round(float(v), 2) for v in offsets],
+        "seconds": round(time.perf_counter() - start, 1),
+        "command": _command(args),
+    }
+    save_weights(args.out, with_offsets(net, offsets), {**meta, "calibration": calibration})
+    for family, (before, after) in region_miou.items():
+        print(f"{family}: region mIoU on the calibration frames {before:.3f} -> {after:.3f}")
+    print(f"wrote {args.out} after {calibration['seconds']} s; score it with: eval --weights {args.out}")
     return 0
 
 
@@ -287,6 +349,15 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     ev.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     ev.add_argument("--no-baseline", dest="baseline", action="store_false", help="skip the nearest-colour figure")
+    cal = sub.add_parser("calibrate", help="fit per-label logit offsets that raise mIoU; write weights with them")
+    cal.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
+    cal.add_argument("--frames", type=positive_int, default=6000, help="new views of generated training scenes")
+    cal.add_argument("--seed", type=_seed, default=2, help="frame seed (choose one the weights were not trained on)")
+    cal.add_argument("--sweeps", type=positive_int, default=3, help="passes over the labels of the ascent")
+    cal.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
+    cal.add_argument("--workers", type=positive_int, default=1, help="processes rendering frames (same frames)")
+    cal.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
+    cal.add_argument("--out", default="segmenter-calibrated.pt", help="weights file to write")
     args = parser.parse_args(argv)
     args.argv = argv
     if args.command == "train":
@@ -295,7 +366,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.floor and not args.upright:
             raise ValueError("--floor-heights measures heights along the world's vertical; it cannot go with --flat")
         return _train(args)
-    return _eval(args)
+    return _calibrate(args) if args.command == "calibrate" else _eval(args)
 
 
 if __name__ == "__main__":

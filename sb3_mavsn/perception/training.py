@@ -19,7 +19,7 @@ import contextlib
 import copy
 import math
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -291,12 +291,32 @@ def teacher_probabilities(data: GraphSet, teachers: Sequence[RegionNet], batch_f
             raise ValueError(f"teacher {k} has {teacher.config.num_labels} labels; expected {NUM_LABELS}")
         teacher.eval()
     out = np.empty((len(data.labels), NUM_LABELS), dtype=np.float32)
+    for regions, graph in frame_batches(data, batch_frames):
+        out[regions] = (sum(torch.softmax(t(*graph), dim=1) for t in teachers) / len(teachers)).numpy()
+    return out
+
+
+@torch.inference_mode()
+def region_logits(data: GraphSet, net: RegionNet, batch_frames: int = 256) -> np.ndarray:
+    """``(R, num_labels)`` float32: ``net``'s logits of every region of ``data``, each frame's
+    from its own graph.
+
+    :raises ValueError: for a network that reads other descriptors than ``data`` carries.
+    """
+    check_descriptors(net.config, data, "net")
+    net.eval()
+    out = np.empty((len(data.labels), net.config.num_labels), dtype=np.float32)
+    for regions, graph in frame_batches(data, batch_frames):
+        out[regions] = net(*graph).numpy()
+    return out
+
+
+def frame_batches(data: GraphSet, batch_frames: int) -> Iterator[tuple[np.ndarray, tuple[torch.Tensor, ...]]]:
+    """Consecutive batches of ``batch_frames`` whole frames of ``data``: each batch's global region
+    ids and its ``features, edges, weights`` (a network's inputs, batch-local ids)."""
     for first in range(0, data.num_frames, batch_frames):
         frames = np.arange(first, min(first + batch_frames, data.num_frames))
-        features, edges, weights, _, _ = data.batch(frames)
-        mean = sum(torch.softmax(t(features, edges, weights), dim=1) for t in teachers) / len(teachers)
-        out[data.regions_of(frames)] = mean.numpy()
-    return out
+        yield data.regions_of(frames), data.batch(frames)[:3]
 
 
 def train_regionnet(
