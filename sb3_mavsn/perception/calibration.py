@@ -69,8 +69,8 @@ def family_scores(data: GraphSet, net: RegionNet, frames_of: Mapping[str, int]) 
 
     :raises ValueError: if ``frames_of`` does not add up to the frames of ``data``.
     """
-    if sum(frames_of.values()) != data.num_frames:
-        total = sum(frames_of.values())
+    total = sum(frames_of.values())
+    if total != data.num_frames:
         raise ValueError(f"frames_of {dict(frames_of)} adds up to {total}; expected the {data.num_frames} of data")
     logits = region_logits(data, net)
     scores, first = {}, 0
@@ -93,9 +93,9 @@ def fit_offsets(
     """Offsets ``(L,)`` float32 and the objective (:func:`offset_miou`) at the start and after each sweep.
 
     A sweep visits every label in turn and moves its offset by the one of ``steps`` that raises the
-    objective most (by at least :data:`MIN_GAIN`; otherwise it stays). Only a region whose best
-    other label loses to the visited one moves, so each step is exact for every region at once.
-    Stops early after a sweep that moved nothing.
+    objective most (by at least :data:`MIN_GAIN`; otherwise it stays). A label's offset only decides
+    between that label and each region's best other one, so every step is scored exactly from the
+    regions' margins, without another argmax. Stops early after a sweep that moved nothing.
 
     :raises ValueError: for no families, families with different label counts, or ``sweeps`` below 1.
     """
