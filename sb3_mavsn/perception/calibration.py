@@ -153,8 +153,12 @@ def with_offsets(net: RegionNet, offsets: np.ndarray) -> RegionNet:
     :raises ValueError: for offsets of another shape than ``(num_labels,)`` or not finite.
     """
     shape = (net.config.num_labels,)
-    if np.shape(offsets) != shape or not np.all(np.isfinite(offsets)):
+    if np.shape(offsets) != shape:
         raise ValueError(f"offsets have shape {np.shape(offsets)}; expected finite values of shape {shape}")
+    bad = np.flatnonzero(~np.isfinite(offsets))
+    if len(bad):
+        values = np.asarray(offsets)[bad].tolist()
+        raise ValueError(f"offsets of labels {bad.tolist()} are {values}; expected finite values")
     out = copy.deepcopy(net).eval()
     with torch.no_grad():
         out.classifier.bias += torch.as_tensor(offsets, dtype=out.classifier.bias.dtype)
