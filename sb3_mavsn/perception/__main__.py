@@ -1,6 +1,6 @@
 """``python -m sb3_mavsn.perception {train,eval}``: train the learned segmenter, or score it.
 
-- ``train [--frames N --epochs E --out PATH --seed S --scenes train|generated --extents]`` renders N
+- ``train [--frames N --epochs E --out PATH --seed S --scenes train|generated --extents --faces]`` renders N
   frames in the TRAINING scenes of both families, or in generated scenes outside every train
   and test scene (a quarter of them with other agents in view), reduces them to region
   graphs, trains the network (from scratch, or further from ``--start`` weights, with ``--average``
@@ -139,6 +139,7 @@ def _train(args: argparse.Namespace) -> int:
         floor=args.floor,
         extents=args.extents,
         message=args.message,
+        faces=args.faces,
     )
     start_net = _load_start(args, config)
     torch.set_num_threads(args.threads)
@@ -153,6 +154,7 @@ def _train(args: argparse.Namespace) -> int:
         upright=args.upright,
         floor=args.floor,
         extents=args.extents,
+        faces=args.faces,
         workers=args.workers,
         shares=shares,
     )
@@ -214,6 +216,7 @@ def _calibrate(args: argparse.Namespace) -> int:
         upright=net.config.upright,
         floor=net.config.floor,
         extents=net.config.extents,
+        faces=net.config.faces,
         workers=args.workers,
     )
     scores = family_scores(data, net, family_frames(args.frames))
@@ -306,6 +309,11 @@ def main(argv: list[str] | None = None) -> int:
         action="store_true",
         help="the network also reads each region's exact lateral and forward extents and its occluded boundary share",
     )
+    train.add_argument(
+        "--faces",
+        action="store_true",
+        help="regions also split where the surface turns between level and upright (a ceiling from a wall)",
+    )
     train.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     train.add_argument("--workers", type=positive_int, default=1, help="processes rendering frames (same frames)")
     train.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
@@ -365,6 +373,10 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"rounds is {args.rounds}; expected 0 or more")
         if args.floor and not args.upright:
             raise ValueError("--floor-heights measures heights along the world's vertical; it cannot go with --flat")
+        if args.faces and not args.upright:
+            raise ValueError(
+                "--faces tells level from upright surfaces by the world's vertical; it cannot go with --flat"
+            )
         return _train(args)
     return _calibrate(args) if args.command == "calibrate" else _eval(args)
 

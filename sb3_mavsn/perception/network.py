@@ -8,7 +8,9 @@ much cheaper:
    shading, textures and distance fall-off are multiplicative, so chromaticity is nearly
    constant over one object instance) and their depth is continuous. On test frames these
    regions are almost exactly the object instances: labelling each region with its
-   ground-truth majority label scores mIoU ~0.98.
+   ground-truth majority label scores mIoU ~0.98. With :attr:`NetConfig.faces` they are also
+   split where the surface turns between level and upright (a white ceiling from a white wall,
+   a box's top from its front), which raises that figure to ~0.99.
 2. **Classification** (:class:`RegionNet`, torch): every region gets
    :data:`BASE_FEATURES` descriptors (:func:`region_graph`: colour, chromaticity, brightness
    and texture statistics, metric size from depth, image position, camera-frame height), or
@@ -59,6 +61,13 @@ CHROMA_TOLERANCE = 0.02
 """Largest log-chromaticity step inside one region (plus ``1 / (1 + brightness)`` for quantisation noise)."""
 DEPTH_TOLERANCE = 0.06
 """Largest relative depth step inside one region (plus 2 cm)."""
+LEVEL_NORMAL = math.cos(math.radians(45.0))
+"""Smallest ``|cos|`` of the angle between a pixel's surface normal and the world's vertical at which
+:func:`region_graph` with ``faces`` takes the surface as level (floor, ceiling, a top) rather than upright."""
+FACE_MIN_PIXELS = 16
+"""Fewest pixels of a face that :func:`region_graph` with ``faces`` keeps as a region of its own; a
+smaller piece (the pixels along a crease, whose normal straddles two faces) rejoins the largest
+piece of the region it was cut from, so that faces cost few regions."""
 _LOG1P = np.log1p(np.arange(256, dtype=np.float32))
 _BRIGHTNESS = np.arange(766) / 765.0
 _BY_SUM = np.stack(
@@ -92,6 +101,9 @@ class NetConfig:
         its embedding); 0 sends the embedding itself. A round's mixing layer reads
         ``hidden + NUM_RELATIONS * width`` inputs, most of a frame's cost, so a narrow message
         pays for a wider embedding. Weights written before this option load with 0.
+    :param faces: regions are also split where the surface turns between level and upright
+        (:func:`region_graph`); needs ``upright`` (the world's vertical comes from the camera
+        horizon). Weights written before this option load with ``False``.
     """
 
     num_labels: int
@@ -101,6 +113,7 @@ class NetConfig:
     floor: bool = False
     extents: bool = False
     message: int = 0
+    faces: bool = False
 
     @property
     def num_features(self) -> int:
@@ -131,13 +144,14 @@ class NetConfig:
                 bool(data.get("floor", False)),
                 bool(data.get("extents", False)),
                 int(data.get("message", 0)),  # type: ignore[call-overload]
+                bool(data.get("faces", False)),
             )
         except (KeyError, TypeError, ValueError) as exc:
             raise ValueError(f"architecture metadata is malformed: {exc!r}") from None
         if (
             min(config.num_labels, config.hidden) <= 0
             or min(config.rounds, config.message) < 0
-            or (config.floor and not config.upright)
+            or ((config.floor or config.faces) and not config.upright)
         ):
             raise ValueError(f"architecture metadata is malformed: {data!r}")
         return config
@@ -221,6 +235,7 @@ class RegionNet(nn.Module):
             horizons if self.config.upright else None,
             camera_heights if self.config.floor else None,
             self.config.extents,
+            self.config.faces,
         )
         labels = self.graph_logits(graph).argmax(dim=1).to(torch.int16).numpy()
         return labels[graph.regions]
@@ -242,8 +257,13 @@ def region_graph(
     horizons: np.ndarray | None = None,
     camera_heights: np.ndarray | None = None,
     extents: bool = False,
+    faces: bool = False,
 ) -> RegionGraph:
     """Regions, descriptors and adjacency of a batch of frames.
+
+    With ``faces`` every region is split further into its level and its upright pixels
+    (:func:`_level_pixels`, from depth and the camera horizon), pieces under
+    :data:`FACE_MIN_PIXELS` rejoining the largest piece of their region (:func:`_split_faces`).
 
     Descriptors of a region (pixels ``p``, depth ``d`` in metres, focal length ``f`` pixels):
     ``log |p|``; mean, min and max ``d``; log metric width, height (bounding box times mean
@@ -270,9 +290,13 @@ def region_graph(
     regions = np.empty((n, h, w), dtype=np.int64)
     features, edges, weights = [], [], []
     offset = 0
+    not_level = np.zeros((h, w), dtype=np.bool_)
     for k in range(n):
         terms = _pixel_terms(rgb[k], _LOG1P, _BY_SUM)
-        count = _find_regions(terms, depth[k], regions[k])
+        count = _find_regions(terms, depth[k], not_level, regions[k])
+        if faces:
+            level = _level_pixels(depth[k], focal, math.sin(tilt[k]), math.cos(tilt[k]))
+            count = _split_faces(terms, depth[k], level, regions[k], count)
         f, pairs = _describe(
             rgb[k], terms, depth[k], regions[k], count, focal, math.sin(tilt[k]), math.cos(tilt[k]), extents
         )
@@ -361,9 +385,12 @@ def _same_region(terms: np.ndarray, depth: np.ndarray, y: int, x: int, v: int, u
 
 
 @numba.njit(cache=True, nogil=True)
-def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:  # pragma: no cover - compiled
-    """Connected regions of 4-neighbours that :func:`_same_region` joins; writes ids ``0..count-1``
-    into ``out`` ``(H, W)``, numbered in raster order of each region's first pixel.
+def _find_regions(
+    terms: np.ndarray, depth: np.ndarray, level: np.ndarray, out: np.ndarray
+) -> int:  # pragma: no cover - compiled
+    """Connected regions of 4-neighbours that :func:`_same_region` joins and that agree on
+    ``level`` ``(H, W)`` bool (all ``False``: colour and depth alone decide); writes ids
+    ``0..count-1`` into ``out`` ``(H, W)``, numbered in raster order of each region's first pixel.
 
     One raster pass gives each pixel its left or upper neighbour's provisional label (or a new
     one) and links the two labels where both neighbours join it; the root of a set is its
@@ -374,8 +401,8 @@ def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:
     labels = 0
     for y in range(h):
         for x in range(w):
-            left = x > 0 and _same_region(terms, depth, y, x, y, x - 1)
-            up = y > 0 and _same_region(terms, depth, y, x, y - 1, x)
+            left = x > 0 and level[y, x] == level[y, x - 1] and _same_region(terms, depth, y, x, y, x - 1)
+            up = y > 0 and level[y, x] == level[y - 1, x] and _same_region(terms, depth, y, x, y - 1, x)
             if left:
                 label = out[y, x - 1]
                 if up and out[y - 1, x] != label:  # one label: nothing to link (most pixels)
@@ -401,6 +428,75 @@ def _find_regions(terms: np.ndarray, depth: np.ndarray, out: np.ndarray) -> int:
         for x in range(w):
             out[y, x] = compact[out[y, x]]
     return count
+
+
+@numba.njit(cache=True, nogil=True)
+def _level_pixels(depth: np.ndarray, focal: float, sin_tilt: float, cos_tilt: float) -> np.ndarray:  # pragma: no cover
+    """``(H, W)`` bool: whether each pixel's surface is level (:data:`LEVEL_NORMAL`).
+
+    The normal is the cross product of the steps to a horizontal and a vertical neighbour's
+    point in camera coordinates (right, image up, forward), each step taken on the side where
+    depth jumps least (so that it stays on the pixel's own surface at an object's edge); the
+    world's vertical in camera coordinates is ``(0, cos_tilt, -sin_tilt)``.
+    """
+    h, w = depth.shape
+    right = np.empty((h, w))
+    up = np.empty((h, w))
+    forward = np.empty((h, w))
+    for y in range(h):
+        row = -(y + 0.5 - h / 2) / focal
+        for x in range(w):
+            d = np.float64(depth[y, x])
+            right[y, x] = (x + 0.5 - w / 2) / focal * d
+            up[y, x] = row * d
+            forward[y, x] = d
+    out = np.zeros((h, w), dtype=np.bool_)
+    for y in range(h):
+        for x in range(w):
+            d = depth[y, x]
+            x0 = x if x + 1 < w and (x == 0 or abs(depth[y, x + 1] - d) <= abs(depth[y, x - 1] - d)) else x - 1
+            y0 = y if y + 1 < h and (y == 0 or abs(depth[y + 1, x] - d) <= abs(depth[y - 1, x] - d)) else y - 1
+            ux, uy, uz = right[y, x0 + 1] - right[y, x0], up[y, x0 + 1] - up[y, x0], forward[y, x0 + 1] - forward[y, x0]
+            vx, vy, vz = right[y0 + 1, x] - right[y0, x], up[y0 + 1, x] - up[y0, x], forward[y0 + 1, x] - forward[y0, x]
+            nx, ny, nz = uy * vz - uz * vy, uz * vx - ux * vz, ux * vy - uy * vx
+            norm = math.sqrt(nx * nx + ny * ny + nz * nz)
+            out[y, x] = norm > 0.0 and abs(ny * cos_tilt - nz * sin_tilt) > LEVEL_NORMAL * norm
+    return out
+
+
+@numba.njit(cache=True, nogil=True)
+def _split_faces(
+    terms: np.ndarray, depth: np.ndarray, level: np.ndarray, regions: np.ndarray, count: int
+) -> int:  # pragma: no cover - compiled
+    """Split ``regions`` ``(H, W)`` (``count`` ids from :func:`_find_regions`) in place into the
+    pieces that also agree on ``level``; a piece under :data:`FACE_MIN_PIXELS` joins the largest
+    piece of its region (the first of equals). Ids are renumbered in raster order of each
+    region's first pixel; returns their count."""
+    h, w = depth.shape
+    pieces = np.empty((h, w), dtype=np.int64)
+    num_pieces = _find_regions(terms, depth, level, pieces)
+    size = np.zeros(num_pieces, dtype=np.int64)
+    whole = np.empty(num_pieces, dtype=np.int64)
+    for y in range(h):
+        for x in range(w):
+            size[pieces[y, x]] += 1
+            whole[pieces[y, x]] = regions[y, x]
+    largest = np.full(count, -1, dtype=np.int64)
+    for p in range(num_pieces):
+        if largest[whole[p]] < 0 or size[p] > size[largest[whole[p]]]:
+            largest[whole[p]] = p
+    ids = np.full(num_pieces, -1, dtype=np.int64)
+    out = 0
+    for y in range(h):
+        for x in range(w):
+            p = pieces[y, x]
+            if size[p] < FACE_MIN_PIXELS:
+                p = largest[whole[p]]
+            if ids[p] < 0:
+                ids[p] = out
+                out += 1
+            regions[y, x] = ids[p]
+    return out
 
 
 @numba.njit(cache=True, nogil=True)

@@ -57,9 +57,9 @@ frame, so fewer frames give a noisy mIoU: at 150 frames its spread over frame se
 (rooms, ``learned-v2``), at 3,000 about 0.005 (the model card's "Scoring protocol")."""
 
 
-_Chunk = tuple[str, str, int, int, int, tuple[int, float, bool, bool, bool]]
+_Chunk = tuple[str, str, int, int, int, tuple[int, float, bool, bool, bool, bool]]
 """One chunk of :func:`gather_graphs`: ``family, split, frames, frame seed, first frame`` and
-``(resolution, agents_in_view, upright, floor, extents)``."""
+``(resolution, agents_in_view, upright, floor, extents, faces)``."""
 
 
 @dataclass(frozen=True)
@@ -84,6 +84,8 @@ class GraphSet:
     """Whether the height descriptors are above the floor (:class:`NetConfig` ``floor``)."""
     extents: bool = False
     """Whether the descriptors include extents and occlusion (:class:`NetConfig` ``extents``)."""
+    faces: bool = False
+    """Whether the regions are split into level and upright faces (:class:`NetConfig` ``faces``)."""
 
     @property
     def num_frames(self) -> int:
@@ -116,7 +118,7 @@ class GraphSet:
 def _chunk_graphs(job: _Chunk) -> tuple[np.ndarray, ...]:
     """Render one chunk of frames and reduce it to ``features, labels, areas, edges, weights``
     and the region and edge count of each frame (module level, so that worker processes can run it)."""
-    family, split, m, frame_seed, start, (resolution, agents_in_view, upright, floor, extents) = job
+    family, split, m, frame_seed, start, (resolution, agents_in_view, upright, floor, extents, faces) = job
     first = start // GENERATED_FRAMES_PER_SCENE
     frames = sample_frames(family, split, m, frame_seed, resolution, agents_in_view, first_scene=first)
     graph = region_graph(
@@ -125,6 +127,7 @@ def _chunk_graphs(job: _Chunk) -> tuple[np.ndarray, ...]:
         frames.horizon if upright else None,
         frames.camera_heights if floor else None,
         extents,
+        faces,
     )
     votes = np.bincount(
         graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
@@ -177,13 +180,15 @@ def gather_graphs(
     upright: bool = False,
     floor: bool = False,
     extents: bool = False,
+    faces: bool = False,
     workers: int = 1,
     shares: Mapping[str, float] | None = None,
 ) -> GraphSet:
     """Region graphs of ``count`` frames of ``split`` scenes, half from each family unless ``shares``
     say otherwise (``agents_in_view``: see :func:`~sb3_mavsn.perception.frames.sample_frames`; ``upright``:
-    heights along the world's vertical, ``floor``: above the floor and ``extents``: the extent
-    and occlusion descriptors, see :class:`~sb3_mavsn.perception.network.NetConfig`).
+    heights along the world's vertical, ``floor``: above the floor, ``extents``: the extent
+    and occlusion descriptors and ``faces``: regions split into level and upright faces, see
+    :class:`~sb3_mavsn.perception.network.NetConfig`).
 
     :param split: ``"train"`` or ``"generated"`` (``"test"`` works too, for scoring).
     :param workers: processes that render and reduce chunks of frames; every chunk has its own
@@ -202,7 +207,7 @@ def gather_graphs(
             f"which would reach the held-out scenes from {HELD_OUT_SCENES} on"
         )
     jobs: list[_Chunk] = []
-    settings = (resolution, agents_in_view, upright, floor, extents)
+    settings = (resolution, agents_in_view, upright, floor, extents, faces)
     for k, family in enumerate(sorted(FAMILIES)):
         share = frames_of[family]
         if split == GENERATED:
@@ -233,6 +238,7 @@ def gather_graphs(
         upright=upright,
         floor=floor,
         extents=extents,
+        faces=faces,
     )
 
 
@@ -261,12 +267,13 @@ class Descriptors(Protocol):
     upright: bool
     floor: bool
     extents: bool
+    faces: bool
 
 
 def check_descriptors(config: NetConfig, gathered: Descriptors, who: str = "config") -> None:
     """Raise unless ``config`` reads the descriptors ``gathered`` carries (a network would
     otherwise predict from other features than it was trained on)."""
-    for name in ("upright", "floor", "extents"):
+    for name in ("upright", "floor", "extents", "faces"):
         if getattr(config, name) != getattr(gathered, name):
             raise ValueError(
                 f"{who}.{name} is {getattr(config, name)} but the graphs are gathered with "
@@ -347,7 +354,7 @@ def train_regionnet(
 
     :raises ValueError: for a non-positive ``epochs`` or ``batch_frames``, a ``soft_weight``
         outside 0..1, soft targets of another shape, a ``start`` of another config, or when
-        ``config`` and ``data`` disagree on ``upright``, ``floor`` or ``extents`` (the network
+        ``config`` and ``data`` disagree on ``upright``, ``floor``, ``extents`` or ``faces`` (the network
         would predict from other features than it was trained on).
     """
     check_descriptors(config, data)

@@ -122,12 +122,12 @@ def test_regions_are_the_connected_components_in_raster_order() -> None:
     for frame in (rgb, noisy):
         terms = _pixel_terms(frame, _LOG1P, _BY_SUM)
         regions = np.empty((12, 12), dtype=np.int64)
-        count = _find_regions(terms, depth, regions)
+        count = _find_regions(terms, depth, np.zeros((12, 12), dtype=bool), regions)
         expected = _flood_fill_regions(terms, depth)
         assert count == expected.max() + 1 and np.array_equal(regions, expected)
     assert regions.shape == (12, 12) and count > 3
     clean = np.empty((12, 12), dtype=np.int64)
-    assert _find_regions(_pixel_terms(rgb, _LOG1P, _BY_SUM), depth, clean) == 3
+    assert _find_regions(_pixel_terms(rgb, _LOG1P, _BY_SUM), depth, np.zeros((12, 12), dtype=bool), clean) == 3
     assert clean[0, 0] == clean[0, 9] == 0 and clean[0, 3] == 1 and clean[0, 11] == 2
 
 
