@@ -7,12 +7,13 @@
   their mean over the epochs) with a progress bar, and writes the weights
   atomically (a plain dict of tensors and metadata that loads with
   ``torch.load(weights_only=True)``).
-- ``eval [--weights PATH --frames N --seed S --held-out]`` prints per-class IoU and mIoU on N
+- ``eval [--weights PATH --frames N --seed S --held-out --region-bound]`` prints per-class IoU and mIoU on N
   frames of each family's TEST scenes (a quarter of them with other agents in view), beside
   the nearest-colour baseline's mIoU (on its own 150 test frames of the same scenes without
   other agents: it labels pixel by pixel, too slow for more);
   with ``--held-out``, on frames of generated scenes that no training reaches instead (the
-  set to choose between candidate weights on).
+  set to choose between candidate weights on); with ``--region-bound``, also the mIoU of the
+  weights' regions each labelled with its majority true label (what the regions allow).
 - ``calibrate [--weights PATH --frames N --seed S --sweeps K --out PATH]`` fits one offset per
   label to the logits of the weights on N new views of the generated training scenes, so that
   their region-level mIoU (the mean of both families') is highest, and writes the weights with
@@ -45,6 +46,7 @@ from sb3_mavsn.perception.training import (
     check_descriptors,
     family_frames,
     gather_graphs,
+    region_bound_confusion,
     teacher_probabilities,
     test_confusion,
     train_regionnet,
@@ -256,6 +258,11 @@ def _eval(args: argparse.Namespace) -> int:
         line = f"{family}: mIoU {mean_iou(matrix):.3f}"
         if args.baseline and not args.held_out:
             line += f" (nearest colour {nearest_colour_miou(family):.3f} on its own frames)"
+        if args.region_bound:
+            bound = region_bound_confusion(
+                segmenter.net.config, family, args.frames, args.seed, args.agents_in_view, args.held_out
+            )
+            line += f"; its regions with their majority true labels {mean_iou(bound):.3f}"
         where = f"held-out generated scenes from {HELD_OUT_SCENES}" if args.held_out else "test scenes"
         summary.append(f"{line}, {args.frames} frames of {where}, seed {args.seed}")
     families = sorted(FAMILIES)
@@ -357,6 +364,11 @@ def main(argv: list[str] | None = None) -> int:
     ev.add_argument("--threads", type=positive_int, default=1, help="torch CPU threads")
     ev.add_argument("--agents-in-view", type=_probability, default=AGENTS_IN_VIEW, help=AGENTS_HELP)
     ev.add_argument("--no-baseline", dest="baseline", action="store_false", help="skip the nearest-colour figure")
+    ev.add_argument(
+        "--region-bound",
+        action="store_true",
+        help="also score the weights' regions each labelled with its majority true label (the most they allow)",
+    )
     cal = sub.add_parser("calibrate", help="fit per-label logit offsets that raise mIoU; write weights with them")
     cal.add_argument("--weights", default=str(DEFAULT_WEIGHTS), help="weights file (default: the shipped one)")
     cal.add_argument("--frames", type=positive_int, default=6000, help="new views of generated training scenes")

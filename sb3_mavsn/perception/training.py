@@ -29,7 +29,7 @@ from torch.nn import functional as F  # noqa: N812 - the universal torch spellin
 from tqdm import tqdm
 
 from sb3_mavsn.checks import is_int, is_number
-from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE, sample_frames
+from sb3_mavsn.perception.frames import GENERATED_FRAMES_PER_SCENE, Frames, sample_frames
 from sb3_mavsn.perception.network import NetConfig, RegionNet, region_graph
 from sb3_mavsn.perception.scores import confusion
 from sb3_mavsn.processes import process_pool
@@ -129,9 +129,7 @@ def _chunk_graphs(job: _Chunk) -> tuple[np.ndarray, ...]:
         extents,
         faces,
     )
-    votes = np.bincount(
-        graph.regions.ravel() * NUM_LABELS + frames.semantic.ravel(), minlength=graph.num_regions * NUM_LABELS
-    ).reshape(graph.num_regions, NUM_LABELS)
+    votes = label_votes(graph.regions, frames.semantic, graph.num_regions)
     frame_of_region = graph.regions[:, 0, 0]  # each frame's first id
     return (
         graph.features,
@@ -141,6 +139,14 @@ def _chunk_graphs(job: _Chunk) -> tuple[np.ndarray, ...]:
         graph.weights,
         np.diff(np.append(frame_of_region, graph.num_regions)),
         np.bincount(np.searchsorted(frame_of_region, graph.edges[:, 0], side="right") - 1, minlength=m),
+    )
+
+
+def label_votes(regions: np.ndarray, semantic: np.ndarray, count: int) -> np.ndarray:
+    """``(count, NUM_LABELS)`` pixel counts of each true label in each of ``count`` regions
+    (``regions`` and ``semantic`` of the same shape): a region's majority label is its row's argmax."""
+    return np.bincount(regions.ravel() * NUM_LABELS + semantic.ravel(), minlength=count * NUM_LABELS).reshape(
+        count, NUM_LABELS
     )
 
 
@@ -443,9 +449,41 @@ def test_confusion(
     """Confusion matrix of ``segment(rgb, depth, horizons, camera_heights) -> labels`` on
     ``frames`` frames of ``family``'s TEST scenes, ``agents_in_view`` of them with other agents
     in view; with ``held_out``, frames of generated scenes from :data:`HELD_OUT_SCENES` on instead."""
-    split, first = (GENERATED, HELD_OUT_SCENES) if held_out else ("test", 0)
-    test = sample_frames(family, split, frames, seed, agents_in_view=agents_in_view, first_scene=first)
-    chunks = [slice(i, i + 32) for i in range(0, frames, 32)]
+    test = _scoring_frames(family, frames, seed, agents_in_view, held_out)
     heights = test.camera_heights
-    predicted = np.concatenate([segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in chunks])
+    predicted = np.concatenate(
+        [segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in _chunks(frames)]
+    )
     return confusion(test.semantic, predicted, NUM_LABELS)
+
+
+def region_bound_confusion(
+    config: NetConfig,
+    family: str,
+    frames: int = TEST_FRAMES,
+    seed: int = 1,
+    agents_in_view: float = AGENTS_IN_VIEW,
+    held_out: bool = False,
+) -> np.ndarray:
+    """Confusion matrix, on the frames :func:`test_confusion` scores, of labelling every region that a
+    network of ``config`` reads with its majority true label: the most pixels any classifier of
+    those regions gets right, so its mIoU is what the regions allow (only ``faces`` of the config
+    changes the regions)."""
+    test = _scoring_frames(family, frames, seed, agents_in_view, held_out)
+    predicted = []
+    for c in _chunks(frames):
+        graph = region_graph(test.rgb[c], test.depth[c], test.horizon[c], faces=config.faces)
+        votes = label_votes(graph.regions, test.semantic[c], graph.num_regions)
+        predicted.append(votes.argmax(axis=1)[graph.regions])
+    return confusion(test.semantic, np.concatenate(predicted), NUM_LABELS)
+
+
+def _scoring_frames(family: str, frames: int, seed: int, agents_in_view: float, held_out: bool) -> Frames:
+    """The frames :func:`test_confusion` scores."""
+    split, first = (GENERATED, HELD_OUT_SCENES) if held_out else ("test", 0)
+    return sample_frames(family, split, frames, seed, agents_in_view=agents_in_view, first_scene=first)
+
+
+def _chunks(frames: int) -> list[slice]:
+    """Batches of 32 frames out of ``frames``."""
+    return [slice(i, i + 32) for i in range(0, frames, 32)]

@@ -17,7 +17,7 @@ from sb3_mavsn.perception.network import (
     _level_pixels,
     region_graph,
 )
-from sb3_mavsn.perception.training import gather_graphs, train_regionnet
+from sb3_mavsn.perception.training import gather_graphs, region_bound_confusion, train_regionnet
 from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 from sb3_mavsn.world.labels import NUM_LABELS
 
@@ -58,7 +58,7 @@ def test_a_face_under_the_fewest_pixels_rejoins_its_region() -> None:
     rgb, depth, is_ceiling = _wall_under_a_ceiling(wall=2.0, ceiling=2.0 * UP_PER_METRE[2] - 1e-3)
     assert is_ceiling[:3].all() and not is_ceiling[3:].any()
     depth[0, :, 4:] = 2.0
-    assert 3 * 4 < FACE_MIN_PIXELS
+    assert FACE_MIN_PIXELS > 3 * 4
     assert _level_pixels(depth[0], FOCAL, 0.0, 1.0)[:2, :4].all()  # the corner is level ...
     assert region_graph(rgb, depth, np.zeros(1), faces=True).num_regions == 1  # ... but rejoins the wall
 
@@ -108,5 +108,16 @@ def test_train_with_faces_writes_a_faces_network_and_refuses_flat_heights(tmp_pa
     weights = tmp_path / "faces.pt"
     assert main(["train", "--frames", "4", "--epochs", "1", "--hidden", "8", "--faces", "--out", str(weights)]) == 0
     assert LearnedSegmenter.from_file(weights).net.config.faces
-    with pytest.raises(ValueError, match="--faces .* cannot go with --flat"):
+    with pytest.raises(ValueError, match=r"--faces .* cannot go with --flat"):
         main(["train", "--frames", "4", "--faces", "--flat", "--out", str(tmp_path / "flat.pt")])
+
+
+def test_the_region_bound_of_faces_gets_at_least_as_many_pixels_right(capsys) -> None:
+    """Faces refine the regions (every face lies inside one region), so their majority labels are right
+    on at least as many pixels."""
+    plain = region_bound_confusion(NetConfig(NUM_LABELS, upright=True), "apartments", frames=3, seed=2)
+    split = region_bound_confusion(NetConfig(NUM_LABELS, upright=True, faces=True), "apartments", frames=3, seed=2)
+    assert plain.sum() == split.sum() == 3 * 128 * 128
+    assert np.trace(split) >= np.trace(plain) > 0.5 * plain.sum()
+    assert main(["eval", "--frames", "2", "--no-baseline", "--region-bound"]) == 0
+    assert capsys.readouterr().out.count("its regions with their majority true labels") == 2
