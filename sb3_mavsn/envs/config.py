@@ -60,8 +60,9 @@ class EnvConfig:
         ``"central"`` (every agent sees the merged map of all) or ``"none"``.
     :param prior: use the scene-prior graph for the key-object map and the reward.
     :param segmentation: ``"oracle"`` (renderer labels), ``"learned"`` (the shipped network of
-        every learned-label result in the README), ``"learned-v2"``, ``"learned-v3"`` or ``"learned-v4"``
-        (the shipped networks trained on generated scenes: better labels, docs/perception.md).
+        every learned-label result in the README), ``"learned-v2"``, ``"learned-v3"``, ``"learned-v4"``
+        or ``"learned-v5"`` (the shipped networks trained on generated scenes: better labels,
+        docs/perception.md).
     :param codec: message codec of ``sharing="comm"``: the lossless ``"raw"`` map (default)
         or the shipped ``"autoencoder"`` (the paper's channel: int8 codes, 88x smaller than the
         raw map, test IoU 0.95, see its model card). Raw is the default because the

@@ -47,8 +47,9 @@ from sb3_mavsn.perception.training import (
     family_frames,
     gather_graphs,
     region_bound_confusion,
+    scoring_frames,
+    segmented_confusion,
     teacher_probabilities,
-    test_confusion,
     train_regionnet,
 )
 from sb3_mavsn.scenes.families import FAMILIES, GENERATED
@@ -251,17 +252,14 @@ def _eval(args: argparse.Namespace) -> int:
     torch.set_num_threads(args.threads)
     ious, summary = {}, []
     for family in sorted(FAMILIES):
-        matrix = test_confusion(
-            segmenter.segment_arrays, family, args.frames, args.seed, args.agents_in_view, args.held_out
-        )
+        test = scoring_frames(family, args.frames, args.seed, args.agents_in_view, args.held_out)
+        matrix = segmented_confusion(segmenter.segment_arrays, test)
         ious[family] = np.where(matrix.sum(axis=1) > 0, iou_per_class(matrix), np.nan)
         line = f"{family}: mIoU {mean_iou(matrix):.3f}"
         if args.baseline and not args.held_out:
             line += f" (nearest colour {nearest_colour_miou(family):.3f} on its own frames)"
         if args.region_bound:
-            bound = region_bound_confusion(
-                segmenter.net.config, family, args.frames, args.seed, args.agents_in_view, args.held_out
-            )
+            bound = region_bound_confusion(segmenter.net.config, test)
             line += f"; its regions with their majority true labels {mean_iou(bound):.3f}"
         where = f"held-out generated scenes from {HELD_OUT_SCENES}" if args.held_out else "test scenes"
         summary.append(f"{line}, {args.frames} frames of {where}, seed {args.seed}")

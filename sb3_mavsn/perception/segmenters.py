@@ -5,14 +5,15 @@
   for) splits the frame into regions (nearly the object instances) and classifies them with a
   small torch graph network (:mod:`sb3_mavsn.perception.network`) trained from scratch on
   rendered frames; it stands in for the paper's Mask R-CNN fine-tuned on THOR frames. It reads
-  RGB *and depth* (the agents are RGB-D), where the paper segments RGB alone. Four trained
+  RGB *and depth* (the agents are RGB-D), where the paper segments RGB alone. Five trained
   networks ship inside the package (:data:`LEARNED_WEIGHTS`, described by
   ``weights/MODEL_CARD.md``): ``"learned"`` (``weights/segmenter.pt``, trained on the families'
   training scenes; every learned-label result of the README), ``"learned-v2"``
   (``weights/segmenter-v2.pt``, trained on generated scenes with heights above the floor),
-  ``"learned-v3"`` (``weights/segmenter-v3.pt``, twice the generated frames) and ``"learned-v4"``
-  (``weights/segmenter-v4.pt``, a wider embedding with narrow messages, longer training: the
-  best labels, not yet behind the README's tables).
+  ``"learned-v3"`` (``weights/segmenter-v3.pt``, twice the generated frames), ``"learned-v4"``
+  (``weights/segmenter-v4.pt``, a wider embedding with narrow messages, longer training) and
+  ``"learned-v5"`` (``weights/segmenter-v5.pt``, v4's network on regions split into level and
+  upright faces: the best labels, a quarter more time per frame; not yet behind the README's tables).
 
 Both return ``(H, W)`` int16 label ids (:mod:`sb3_mavsn.world.labels`) for one view, and
 ``(N, H, W)`` for a batch. This module imports no torch.
@@ -34,6 +35,7 @@ LEARNED_WEIGHTS: dict[str, Path] = {
     "learned-v2": WEIGHTS_DIR / "segmenter-v2.pt",
     "learned-v3": WEIGHTS_DIR / "segmenter-v3.pt",
     "learned-v4": WEIGHTS_DIR / "segmenter-v4.pt",
+    "learned-v5": WEIGHTS_DIR / "segmenter-v5.pt",
 }
 """The shipped weights file of each learned segmenter name."""
 SEGMENTERS = ("oracle", *LEARNED_WEIGHTS)

@@ -447,41 +447,42 @@ def test_confusion(
     held_out: bool = False,
 ) -> np.ndarray:
     """Confusion matrix of ``segment(rgb, depth, horizons, camera_heights) -> labels`` on
-    ``frames`` frames of ``family``'s TEST scenes, ``agents_in_view`` of them with other agents
-    in view; with ``held_out``, frames of generated scenes from :data:`HELD_OUT_SCENES` on instead."""
-    test = _scoring_frames(family, frames, seed, agents_in_view, held_out)
-    heights = test.camera_heights
-    predicted = np.concatenate(
-        [segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in _chunks(frames)]
-    )
-    return confusion(test.semantic, predicted, NUM_LABELS)
+    :func:`scoring_frames` ``(family, frames, seed, agents_in_view, held_out)``."""
+    return segmented_confusion(segment, scoring_frames(family, frames, seed, agents_in_view, held_out))
 
 
-def region_bound_confusion(
-    config: NetConfig,
+def scoring_frames(
     family: str,
     frames: int = TEST_FRAMES,
     seed: int = 1,
     agents_in_view: float = AGENTS_IN_VIEW,
     held_out: bool = False,
+) -> Frames:
+    """``frames`` frames of ``family``'s TEST scenes, ``agents_in_view`` of them with other agents in
+    view; with ``held_out``, frames of generated scenes from :data:`HELD_OUT_SCENES` on instead."""
+    split, first = (GENERATED, HELD_OUT_SCENES) if held_out else ("test", 0)
+    return sample_frames(family, split, frames, seed, agents_in_view=agents_in_view, first_scene=first)
+
+
+def segmented_confusion(
+    segment: Callable[[np.ndarray, np.ndarray, np.ndarray, np.ndarray], np.ndarray], test: Frames
 ) -> np.ndarray:
-    """Confusion matrix, on the frames :func:`test_confusion` scores, of labelling every region that a
-    network of ``config`` reads with its majority true label: the most pixels any classifier of
-    those regions gets right, so its mIoU is what the regions allow (only ``faces`` of the config
-    changes the regions)."""
-    test = _scoring_frames(family, frames, seed, agents_in_view, held_out)
+    """Confusion matrix of ``segment(rgb, depth, horizons, camera_heights) -> labels`` on ``test``."""
+    heights = test.camera_heights
+    predicted = [segment(test.rgb[c], test.depth[c], test.horizon[c], heights[c]) for c in _chunks(len(test.rgb))]
+    return confusion(test.semantic, np.concatenate(predicted), NUM_LABELS)
+
+
+def region_bound_confusion(config: NetConfig, test: Frames) -> np.ndarray:
+    """Confusion matrix on ``test`` of labelling every region that a network of ``config`` reads with
+    its majority true label: the most pixels any classifier of those regions gets right, so its
+    mIoU is what the regions allow (only ``faces`` of the config changes the regions)."""
     predicted = []
-    for c in _chunks(frames):
+    for c in _chunks(len(test.rgb)):
         graph = region_graph(test.rgb[c], test.depth[c], test.horizon[c], faces=config.faces)
         votes = label_votes(graph.regions, test.semantic[c], graph.num_regions)
         predicted.append(votes.argmax(axis=1)[graph.regions])
     return confusion(test.semantic, np.concatenate(predicted), NUM_LABELS)
-
-
-def _scoring_frames(family: str, frames: int, seed: int, agents_in_view: float, held_out: bool) -> Frames:
-    """The frames :func:`test_confusion` scores."""
-    split, first = (GENERATED, HELD_OUT_SCENES) if held_out else ("test", 0)
-    return sample_frames(family, split, frames, seed, agents_in_view=agents_in_view, first_scene=first)
 
 
 def _chunks(frames: int) -> list[slice]:

@@ -17,7 +17,7 @@ from sb3_mavsn.perception.network import (
     _level_pixels,
     region_graph,
 )
-from sb3_mavsn.perception.training import gather_graphs, region_bound_confusion, train_regionnet
+from sb3_mavsn.perception.training import gather_graphs, region_bound_confusion, scoring_frames, train_regionnet
 from sb3_mavsn.world.camera import FIELD_OF_VIEW_DEG
 from sb3_mavsn.world.labels import NUM_LABELS
 
@@ -115,8 +115,9 @@ def test_train_with_faces_writes_a_faces_network_and_refuses_flat_heights(tmp_pa
 def test_the_region_bound_of_faces_gets_at_least_as_many_pixels_right(capsys) -> None:
     """Faces refine the regions (every face lies inside one region), so their majority labels are right
     on at least as many pixels."""
-    plain = region_bound_confusion(NetConfig(NUM_LABELS, upright=True), "apartments", frames=3, seed=2)
-    split = region_bound_confusion(NetConfig(NUM_LABELS, upright=True, faces=True), "apartments", frames=3, seed=2)
+    test = scoring_frames("apartments", frames=3, seed=2)
+    plain = region_bound_confusion(NetConfig(NUM_LABELS, upright=True), test)
+    split = region_bound_confusion(NetConfig(NUM_LABELS, upright=True, faces=True), test)
     assert plain.sum() == split.sum() == 3 * 128 * 128
     assert np.trace(split) >= np.trace(plain) > 0.5 * plain.sum()
     assert main(["eval", "--frames", "2", "--no-baseline", "--region-bound"]) == 0

@@ -51,7 +51,7 @@ def test_memo_labels_equal_fresh_ones_in_any_batch(name: str, frames: Frames) ->
     assert (memo.memo.hits, len(memo.memo)) == (9, 7)
 
 
-@pytest.mark.parametrize("name", ["learned", "learned-v4"])  # messages as wide as the embedding, and narrow ones
+@pytest.mark.parametrize("name", ["learned", "learned-v4", "learned-v5"])  # wide and narrow messages; faces
 def test_a_frames_logits_are_the_same_alone_and_beside_others(name: str, frames: Frames) -> None:
     net = LearnedSegmenter.shipped(name).net
     config = net.config
@@ -59,7 +59,7 @@ def test_a_frames_logits_are_the_same_alone_and_beside_others(name: str, frames:
     def graph(rgb: np.ndarray, depth: np.ndarray) -> RegionGraph:
         n = len(rgb)
         heights = np.full(n, 0.9) if config.floor else None
-        return region_graph(rgb, depth, frames.horizon[:n], heights, config.extents)
+        return region_graph(rgb, depth, frames.horizon[:n], heights, config.extents, config.faces)
 
     plain_rgb, plain_depth = _plain_frame(frames)
     for rgb, depth in ((plain_rgb, plain_depth), (frames.rgb[:1], frames.depth[:1])):
