@@ -440,16 +440,14 @@ def _level_pixels(depth: np.ndarray, focal: float, sin_tilt: float, cos_tilt: fl
     world's vertical in camera coordinates is ``(0, cos_tilt, -sin_tilt)``.
     """
     h, w = depth.shape
+    forward = depth.astype(np.float64)
     right = np.empty((h, w))
     up = np.empty((h, w))
-    forward = np.empty((h, w))
     for y in range(h):
         row = -(y + 0.5 - h / 2) / focal
         for x in range(w):
-            d = np.float64(depth[y, x])
-            right[y, x] = (x + 0.5 - w / 2) / focal * d
-            up[y, x] = row * d
-            forward[y, x] = d
+            right[y, x] = (x + 0.5 - w / 2) / focal * forward[y, x]
+            up[y, x] = row * forward[y, x]
     out = np.zeros((h, w), dtype=np.bool_)
     for y in range(h):
         for x in range(w):
